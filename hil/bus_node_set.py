@@ -1,7 +1,9 @@
 """The HIL's bus side: all emulated nodes of the plan on one bus, driven frame by frame.
 
-One thread reads the bus and dispatches each frame; nothing blocks, because the node side of
-CANopen only ever answers. A SYNC advances simulated time by one control period and steps, in
+Each frame is dispatched as it comes; nothing blocks, because the node side of CANopen only
+ever answers. Two ways to be driven: ``run`` reads a bus in its own loop (``exo hil``, a
+process on SocketCAN or the hub), or the node set is a python-can ``Listener`` that the
+in-memory bus of the in-process engine calls with each frame (``hil.engine``). A SYNC advances simulated time by one control period and steps, in
 this order: the person (``hil.rig``), the drives (which apply the command RPDO and move the
 cables), then the sensor nodes, IMUs before the load cell. The load-cell TPDO is therefore the
 last frame of each cycle, which the lock-step master may rely on.
@@ -47,7 +49,7 @@ class RigPorts:
         return self.rig.legs[side].load_cell_force()
 
 
-class HilNodeSet:
+class HilNodeSet(can.Listener):
     """Drives, IMU nodes and the load-cell node of the plan, on one bus."""
 
     def __init__(self, bus: can.BusABC, rig: Rig, drive_od: Path | None = None) -> None:
@@ -96,6 +98,9 @@ class HilNodeSet:
         else:
             for n in self.nodes:
                 n.on_frame(cob, data)
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.dispatch(msg)
 
     def on_sync(self) -> None:
         self.sync_count += 1

@@ -7,7 +7,8 @@ Three ways to put the two programs on one bus:
   ``bus.log`` in its single frame order;
 * ``--can socketcan:vcan0`` (or ``can0``): the same two processes on SocketCAN, with a recorder
   on the bus writing ``bus.log``;
-* ``--can virtual``: both in **this process** (threads) on python-can's virtual bus.
+* ``--can virtual``: both in **this process**, one thread, on the in-memory bus
+  (``hil.engine``).
 
 Lock-step by default: each SYNC advances simulated time by 1 ms and the controller sends the
 next SYNC as soon as its cycle is done, so a run is deterministic for a seed and as fast as the
@@ -30,64 +31,22 @@ import can
 import numpy as np
 
 from firmware_py.canbus.recording import bus_logger
-from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
-from firmware_py.params import SUBJECTS, ControllerParams
 from hil.metrics import format_report, leg_strides, summarize
-from hil.rig import SIDES, Rig, RigConfig
+from hil.options import RunOptions, controller_config, controller_params, make_rig, rig_config
+from hil.rig import SIDES, Rig
 
-__all__ = ["RunOptions", "format_report", "run_job"]
+__all__ = [
+    "RunOptions",
+    "controller_config",
+    "controller_params",
+    "format_report",
+    "make_rig",
+    "rig_config",
+    "run_job",
+]
 
 HIL_READY = "HIL ready"
 PROCESS_TIMEOUT_S = 1800.0
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    activity: str = "LW"
-    speed: float = 1.33
-    gait_cycles: int = 30
-    subject: str = "P1"
-    assist: float = 0.15
-    seed: int = 0
-    out_dir: Path = Path("runs/latest")
-    can: str | None = None  # None: the local hub, separate processes
-    realtime: bool = False
-    vendor_dcf: Path | None = None  # run the drive emulators on Elmo's own dictionary
-    perturb: str = "none"  # none, forward, backward, both (session 2), slow (Fig. S8)
-    viz: bool = False  # a live Rerun listener on the bus (run.rrd; a viewer with a display)
-    rrd: bool = False  # run.rrd from the bus log after the run
-    slope_deg: float | None = None  # None: the activity's own (RA +10, RD -10 deg)
-    config: Path | None = None  # controller TOML; None: the emulated rig's (EMULATED_RIG_CONFIG)
-
-
-def controller_config(opts: RunOptions) -> Path:
-    return opts.config or packaged_config(EMULATED_RIG_CONFIG)
-
-
-def controller_params(opts: RunOptions) -> ControllerParams:
-    """The controller's parameters as its process will load them."""
-    params = load_config(controller_config(opts))
-    return dataclasses.replace(
-        params,
-        subject=SUBJECTS[opts.subject],
-        profile=dataclasses.replace(params.profile, assist_fraction=opts.assist),
-    )
-
-
-def rig_config(opts: RunOptions) -> RigConfig:
-    return RigConfig(
-        activity=opts.activity,
-        speed=opts.speed,
-        slope_deg=opts.slope_deg,
-        gait_cycles=opts.gait_cycles,
-        subject=SUBJECTS[opts.subject],
-        seed=opts.seed,
-        perturb=opts.perturb,
-    )
-
-
-def make_rig(opts: RunOptions) -> Rig:
-    return Rig(rig_config(opts))
 
 
 def hil_args(opts: RunOptions) -> list[str]:
@@ -222,45 +181,24 @@ def _save_rrd(opts: RunOptions) -> None:
         sink.close()
 
 
-def _run_in_process(opts: RunOptions, spec: str, duration: float) -> None:
-    """Both programs in this process on python-can's virtual bus, plus a recorder."""
-    from firmware_py.master.app import run_controller
-    from hil.app import run_hil
+def _run_in_process(opts: RunOptions, rig: Rig, duration: float) -> None:
+    """Both programs in this process, one thread, on the in-memory bus (``hil.engine``)."""
+    from firmware_py.master.app import write_outputs
+    from hil.app import write_truth
+    from hil.engine import run_engine
 
-    recorder_bus = can.Bus(interface="virtual", channel=spec.partition(":")[2] or "exo")
-    logger = bus_logger(str(opts.out_dir / "bus.log"), lockstep=not opts.realtime)
-    notifier = can.Notifier(recorder_bus, [logger], 0.05)
-    started = threading.Event()
-    errors: list[BaseException] = []
-
-    def hil_main() -> None:
-        try:
-            run_hil(
-                spec,
-                make_rig(opts),
-                opts.out_dir,
-                opts.realtime,
-                opts.vendor_dcf,
-                ready=started.set,
-            )
-        except BaseException as exc:  # reported by the main thread
-            errors.append(exc)
-            started.set()
-
-    thread = threading.Thread(target=hil_main, name="hil", daemon=True)
-    thread.start()
-    started.wait(timeout=30)
-    try:
-        run_controller(
-            spec, controller_params(opts), duration, opts.out_dir, opts.realtime, log=print
-        )
-        thread.join(timeout=60)
-    finally:
-        notifier.stop()
-        logger.stop()
-        recorder_bus.shutdown()
-    if errors:
-        raise errors[0]
+    run = run_engine(
+        rig,
+        controller_params(opts),
+        duration,
+        realtime=opts.realtime,
+        drive_od=opts.vendor_dcf,
+        log_path=opts.out_dir / "bus.log",
+        log=print,
+    )
+    if run.master is not None:
+        write_outputs(opts.out_dir, run.master, run.result)
+    write_truth(opts.out_dir, run.nodes)
 
 
 def _run_on_socketcan(opts: RunOptions, spec: str, duration: float) -> None:
@@ -290,8 +228,8 @@ def run_job(opts: RunOptions) -> dict:
             _stop_hub(thread, holder)
         transport = "the local hub (separate processes)"
     elif opts.can.startswith("virtual"):
-        _run_in_process(opts, opts.can, duration)
-        transport = f"{opts.can} (one process)"
+        _run_in_process(opts, rig, duration)
+        transport = "the in-memory bus (one process, one thread)"
     else:
         _run_on_socketcan(opts, opts.can, duration)
         transport = f"{opts.can} (separate processes)"

@@ -2,7 +2,9 @@
 
 ``SPEC`` is one of::
 
-    virtual[:CHANNEL]            python-can's in-process bus (default channel "exo")
+    virtual[:CHANNEL]            the in-memory bus of one process (``memory_bus``; default
+                                 channel "exo"); python-can's own threaded ``virtual`` bus is
+                                 CAN_INTERFACE=virtual
     socketcan:CHANNEL            Linux SocketCAN, e.g. socketcan:vcan0 or socketcan:can0
     socketcand:HOST:PORT[:CH]    a socketcand server, or this project's ``exo bus-hub``
 
@@ -17,6 +19,7 @@ from typing import Any
 import can
 
 DEFAULT_VIRTUAL_CHANNEL = "exo"
+MEMORY_INTERFACE = "exo_memory"  # firmware_py.canbus.memory_bus, a python-can plugin interface
 DEFAULT_SOCKETCAND_CHANNEL = "can0"
 
 
@@ -28,7 +31,7 @@ def parse_can_spec(spec: str) -> dict[str, Any]:
     """python-can ``Bus`` keyword arguments for a ``--can`` value."""
     kind, _, rest = spec.partition(":")
     if kind == "virtual":
-        return {"interface": "virtual", "channel": rest or DEFAULT_VIRTUAL_CHANNEL}
+        return {"interface": MEMORY_INTERFACE, "channel": rest or DEFAULT_VIRTUAL_CHANNEL}
     if kind == "socketcan":
         if not rest:
             raise TransportError("socketcan needs a channel: socketcan:vcan0")

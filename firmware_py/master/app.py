@@ -39,15 +39,39 @@ class ControllerResult:
 
 
 def boot_network(bus: can.BusABC, log: Callable[[str], None]) -> list[dict]:
-    """The boot sequence with a notifier thread for the SDO client, stopped afterwards: the
-    run loop reads the bus itself."""
-    network = canopen.Network(bus)
-    notifier = can.Notifier(bus, network.listeners, 0.05)
-    try:
-        reports = NetworkBoot(network, log=log).run()
-    finally:
-        notifier.stop()
+    """The boot sequence, reading the bus in this thread as the run loop does after it."""
+    reports = NetworkBoot(canopen.Network(bus), log=log).run()
     return [dataclasses.asdict(r) for r in reports]
+
+
+def control_session(
+    bus: can.BusABC,
+    params: ControllerParams,
+    duration_s: float,
+    realtime: bool = False,
+    scaling: plan.DriveScaling | None = None,
+    log: Callable[[str], None] = print,
+) -> tuple[ControllerMaster | None, ControllerResult]:
+    """Boot the network on ``bus``, control for ``duration_s``, stop every node. The master
+    (its trace and legs) is None when the boot failed."""
+    try:
+        boot = boot_network(bus, log)
+    except BootError as exc:
+        log(f"boot failed: {exc}")
+        return None, ControllerResult(f"boot: {exc}", 0.0, {}, [])
+    master = ControllerMaster(
+        bus, ExoController(params), scaling or plan.DriveScaling(), realtime=realtime, log=log
+    )
+    master.run(lambda m: m.t >= duration_s, max_seconds=duration_s + 30.0)
+    canopen.Network(bus).nmt.state = "STOPPED"  # end of run: every node to NMT Stopped
+    result = ControllerResult(
+        master.fault_reason or _leg_fault(master),
+        master.t,
+        master.timing.summary(),
+        boot,
+        master.loop_wall_s,
+    )
+    return master, result
 
 
 def run_controller(
@@ -59,26 +83,11 @@ def run_controller(
     scaling: plan.DriveScaling | None = None,
     log: Callable[[str], None] = print,
 ) -> ControllerResult:
+    """The controller program: open the bus, run a session, write its log into ``out_dir``."""
     bus = open_bus(can_spec)
     try:
-        try:
-            boot = boot_network(bus, log)
-        except BootError as exc:
-            log(f"boot failed: {exc}")
-            return ControllerResult(f"boot: {exc}", 0.0, {}, [])
-        master = ControllerMaster(
-            bus, ExoController(params), scaling or plan.DriveScaling(), realtime=realtime, log=log
-        )
-        master.run(lambda m: m.t >= duration_s, max_seconds=duration_s + 30.0)
-        canopen.Network(bus).nmt.state = "STOPPED"  # end of run: every node to NMT Stopped
-        result = ControllerResult(
-            master.fault_reason or _leg_fault(master),
-            master.t,
-            master.timing.summary(),
-            boot,
-            master.loop_wall_s,
-        )
-        if out_dir is not None:
+        master, result = control_session(bus, params, duration_s, realtime, scaling, log)
+        if out_dir is not None and master is not None:
             write_outputs(out_dir, master, result)
         return result
     finally:

@@ -12,6 +12,9 @@ wrong, so that an operator at the bench knows which cable to check. The order:
 5. CiA 402 on each drive, by SDO: profile velocity mode (0x6060 = 3), zero target, ramps, then
    Shutdown, Switch on, Enable operation, each checked on the statusword;
 6. NMT start. The SYNC is the caller's: it also carries time in lock-step.
+
+No thread reads the bus for it: every wait reads the bus in the caller's thread
+(``firmware_py.master.polling``).
 """
 
 from __future__ import annotations
@@ -27,9 +30,11 @@ from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
 from firmware_py.canbus import cia402, plan
 from firmware_py.canbus.cia402 import Command, State
+from firmware_py.master.polling import BusPump, PolledRemoteNode
 
 BOOTUP_TIMEOUT_S = 5.0
 STATE_TIMEOUT_S = 1.0
+STATE_POLL_S = 0.002  # between two reads of a drive's statusword
 DRIVE_HEARTBEAT_CONSUMER_MS = 3 * plan.HEARTBEAT_MS
 PROFILE_ACCELERATION = 2_000_000_000  # counts/s^2 (~930 m/s^2): the velocity loop, not a ramp
 QUICK_STOP_DECELERATION = 20_000_000
@@ -54,7 +59,7 @@ def _label(node: plan.Node) -> str:
 
 
 class NetworkBoot:
-    """Runs the boot sequence over a ``canopen.Network`` whose notifier is running."""
+    """Runs the boot sequence over a ``canopen.Network``, reading its bus in this thread."""
 
     def __init__(
         self,
@@ -65,9 +70,10 @@ class NetworkBoot:
         self.network = network
         self.nodes = nodes
         self.log = log
+        self.pump = BusPump(network)
         self.remote: dict[str, canopen.RemoteNode] = {}
         for n in nodes:
-            remote = canopen.RemoteNode(n.node_id, ObjectDictionary())
+            remote = PolledRemoteNode(n.node_id, ObjectDictionary(), self.pump)
             remote.sdo.RESPONSE_TIMEOUT = 0.5
             remote.sdo.MAX_RETRIES = 2
             network.add_node(remote)
@@ -97,13 +103,10 @@ class NetworkBoot:
     def reset_and_wait(self, timeout: float = BOOTUP_TIMEOUT_S) -> None:
         self._bootups.clear()
         self.network.nmt.state = "RESET"
-        deadline = time.monotonic() + timeout
         expected = {n.node_id for n in self.nodes}
-        while not expected <= self._bootups:
-            if time.monotonic() > deadline:
-                missing = [_label(n) for n in self.nodes if n.node_id not in self._bootups]
-                raise BootError(f"no boot-up within {timeout:.1f} s from {', '.join(missing)}")
-            time.sleep(0.005)
+        if not self.pump.until(lambda: expected <= self._bootups, timeout):
+            missing = [_label(n) for n in self.nodes if n.node_id not in self._bootups]
+            raise BootError(f"no boot-up within {timeout:.1f} s from {', '.join(missing)}")
         self.log(f"boot-up from {len(expected)} nodes")
 
     # -- 2. identity --------------------------------------------------------------------------
@@ -200,7 +203,7 @@ class NetworkBoot:
                     f"{_label(n)} stayed in {state.value}, expected "
                     f"{target.value} within {timeout:.1f} s"
                 )
-            time.sleep(0.002)
+            self.pump.once(STATE_POLL_S)  # whatever else came in, or a short wait
 
     # -- SDO helpers --------------------------------------------------------------------------
     def _upload(self, n: plan.Node, index: int, sub: int) -> bytes:

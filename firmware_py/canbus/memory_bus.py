@@ -1,0 +1,166 @@
+"""A CAN bus in memory, for one thread: every frame is delivered at once, in one order.
+
+The in-process engine (``hil.engine``) puts the controller's master and the HIL's emulated
+nodes on one of these. It is a python-can bus (``can.BusABC``, interface ``exo_memory``,
+``--can virtual``), so neither side knows it is not SocketCAN:
+
+* **one wire, one order**: a ``MemoryWire`` holds the frames in flight. ``send`` appends the frame
+  and, unless a delivery is already under way further up the call stack, hands the frames to
+  every other bus on the wire, oldest first. A frame sent while another is being delivered (an
+  SDO answer, the TPDOs a SYNC triggers) is delivered after it: breadth first, in the order the
+  frames were sent, as a single CAN bus serialises them. Every bus on the wire, recorders
+  included, sees the same sequence.
+* **push or pull**: a bus with listeners (``add_listener``: the HIL's node set, a bus-log
+  writer, a canopen ``Network``'s listeners) has each frame handed to them as it is delivered,
+  in the sender's call stack, instead of through a ``can.Notifier`` thread; a bus without
+  listeners queues its frames for ``recv`` (the master's run loop).
+* **no copies**: python-can's ``virtual`` bus deep-copies every frame for every receiver and
+  hands it across threads through a ``queue.Queue`` (measured here: 2.3 s of a 19.6 s run in
+  ``deepcopy``, 8.5 s in lock waits). Here the sender's ``can.Message`` is handed to every
+  receiver as it is, with its ``timestamp`` and ``channel`` set: a sender must not change a
+  frame after sending it, and receivers read it only, as python-can's and canopen's own
+  listeners do.
+
+One thread: nothing here is locked, and a ``recv`` with no timeout on an empty queue is an error
+(nothing else could ever fill it). A listener that raises is detached, as a crashed node falls
+silent, and its exception kept in ``MemoryBus.failures`` for the owner to report.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Any
+
+import can
+
+DEFAULT_CHANNEL = "exo"
+
+
+class MemoryWire:
+    """The medium: the buses on it and the frames in flight."""
+
+    def __init__(self, name: str = DEFAULT_CHANNEL) -> None:
+        self.name = name
+        self.buses: list[MemoryBus] = []
+        self.frames = 0  # frames carried so far
+        self._in_flight: deque[tuple[MemoryBus, can.Message]] = deque()
+        self._delivering = False
+
+    def transmit(self, sender: MemoryBus, msg: can.Message) -> None:
+        msg.timestamp = time.time()
+        msg.channel = self.name
+        self._in_flight.append((sender, msg))
+        if self._delivering:
+            return  # the delivery loop further up the stack takes it, in order
+        self._delivering = True
+        try:
+            in_flight = self._in_flight
+            while in_flight:
+                source, frame = in_flight.popleft()
+                self.frames += 1
+                for bus in self.buses:
+                    if bus is not source or bus.receive_own_messages:
+                        bus._deliver(frame)
+        finally:
+            self._delivering = False
+
+
+_WIRES: dict[str, MemoryWire] = {}
+
+
+def wire(channel: str) -> MemoryWire:
+    """The wire of ``channel`` in this process (created on first use)."""
+    found = _WIRES.get(channel)
+    if found is None:
+        found = _WIRES[channel] = MemoryWire(channel)
+    return found
+
+
+def release_wire(channel: str) -> None:
+    """Forget ``channel``'s wire: the next bus on that channel starts a new one."""
+    _WIRES.pop(channel, None)
+
+
+class MemoryBus(can.BusABC):
+    """One node's connection to a ``MemoryWire``."""
+
+    def __init__(
+        self,
+        channel: str = DEFAULT_CHANNEL,
+        wire_: MemoryWire | None = None,
+        receive_own_messages: bool = False,
+        can_filters: can.typechecking.CanFilters | None = None,
+        **kwargs: Any,
+    ) -> None:
+        self.wire = wire_ if wire_ is not None else wire(str(channel))
+        self.channel_info = f"in-memory bus {self.wire.name!r}"
+        self.receive_own_messages = receive_own_messages
+        self.listeners: list[can.Listener] = []
+        self.failures: list[tuple[can.Listener, BaseException]] = []
+        self._queue: deque[can.Message] = deque()
+        super().__init__(channel=self.wire.name, can_filters=can_filters, **kwargs)
+        self.wire.buses.append(self)
+
+    # -- delivery -------------------------------------------------------------------------------
+    def add_listener(self, listener: can.Listener) -> None:
+        """Hand every frame to ``listener`` as it is delivered (instead of queueing it)."""
+        self.listeners.append(listener)
+
+    def _deliver(self, msg: can.Message) -> None:
+        if self._filters is not None and not self._matches_filters(msg):
+            return
+        if not self.listeners:
+            self._queue.append(msg)
+            return
+        failed = None
+        for listener in self.listeners:
+            try:
+                listener.on_message_received(msg)
+            except Exception as exc:  # a crashed node falls silent; its owner reports it
+                failed = [*(failed or ()), (listener, exc)]
+        if failed:
+            self._detach(failed)
+
+    def _detach(self, failed: list[tuple[can.Listener, Exception]]) -> None:
+        for listener, exc in failed:
+            self.listeners.remove(listener)
+            self.failures.append((listener, exc))
+            listener.on_error(exc)
+
+    # -- python-can ------------------------------------------------------------------------------
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self._is_shutdown:
+            raise can.CanOperationError(f"{self.channel_info} is shut down")
+        self.wire.transmit(self, msg)
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The oldest queued frame. Filters were applied on delivery. In one thread an empty
+        queue stays empty, so a timeout is only waited out (real-time pacing)."""
+        if self._queue:
+            return self._queue.popleft()
+        if timeout is None:
+            raise can.CanOperationError(
+                "recv() without a timeout on an empty in-memory bus would wait forever: "
+                "nothing else runs in this thread"
+            )
+        if timeout > 0.0:
+            time.sleep(timeout)
+        return self._queue.popleft() if self._queue else None
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self.recv(timeout), True
+
+    def fileno(self) -> int:
+        return -1  # nothing to select on
+
+    def shutdown(self) -> None:
+        if self in self.wire.buses:
+            self.wire.buses.remove(self)
+        self._queue.clear()
+        super().shutdown()
+
+    @property
+    def pending(self) -> int:
+        """Frames queued for ``recv``."""
+        return len(self._queue)
