@@ -17,14 +17,12 @@ machine allows. ``--realtime``: SYNC on the wall clock at 1 kHz.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import queue
 import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import can
