@@ -73,6 +73,11 @@ class HilNodeSet(can.Listener):
         )
         # Step order within a SYNC: drives, IMUs, then the load cell (see the module docstring).
         self.nodes: list[EmulatedNode] = [*self.drives.values(), *self.imus.values(), self.loadcell]
+        # COB-ID -> the nodes that take it (RPDOs, consumed heartbeats), in step order; rebuilt
+        # when a node's PDO or heartbeat configuration changes
+        self._routes: dict[int, list[EmulatedNode]] | None = None
+        for n in self.nodes:
+            n.on_config_change = self._forget_routes
         self.sync_count = 0
         self.t = 0.0
         self.dt = 1.0 / plan.CONTROL_RATE_HZ
@@ -98,8 +103,21 @@ class HilNodeSet(can.Listener):
             if cob == plan.NMT_COB_ID and data[:2] == b"\x02\x00":
                 self.stop_requested = True
         else:
-            for n in self.nodes:
+            for n in self._route(cob):
                 n.on_frame(cob, data)
+
+    def _forget_routes(self) -> None:
+        self._routes = None
+
+    def _route(self, cob: int) -> list[EmulatedNode]:
+        routes = self._routes
+        if routes is None:
+            routes = {}
+            for n in self.nodes:
+                for listened in n.listened_cob_ids():
+                    routes.setdefault(listened, []).append(n)
+            self._routes = routes
+        return routes.get(cob, [])
 
     def on_message_received(self, msg: can.Message) -> None:
         self.dispatch(msg)

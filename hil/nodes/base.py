@@ -73,13 +73,15 @@ class SimTimeNmtSlave(NmtSlave):
 
 @dataclass(slots=True)
 class _PdoConfig:
+    """One valid PDO as the dictionary configures it, compiled for the hot path."""
+
     cob_id: int
     transmission_type: int
     entries: list[tuple[int, int, int]]  # (index, subindex, bytes)
-
-    @property
-    def length(self) -> int:
-        return sum(e[2] for e in self.entries)
+    length: int = 0
+    # RPDO: (index, subindex, offset, bytes, plain); plain objects are written straight into
+    # the dictionary (see EmulatedNode._apply_rpdo)
+    writes: tuple[tuple[int, int, int, int, bool], ...] = ()
 
     @property
     def synchronous(self) -> bool:
@@ -88,6 +90,11 @@ class _PdoConfig:
 
 class EmulatedNode:
     """A LocalNode with PDOs, simulated-time heartbeat and EMCY history."""
+
+    #: Objects whose writes the device reacts to (``on_object_written``): an RPDO writes them
+    #: through canopen's ``LocalNode.set_data`` and its callbacks; any other mapped object is
+    #: stored directly, which at 1 kHz per drive costs a fifth as much.
+    WATCHED_OBJECTS: frozenset[int] = frozenset()
 
     def __init__(self, spec: plan.Node, od: str | Path | ObjectDictionary, serial: int = 1) -> None:
         self.spec = spec
@@ -103,8 +110,10 @@ class EmulatedNode:
         self.node.add_write_callback(self._on_od_write)
         self.node.add_read_callback(self._identity)
         self.network: canopen.Network | None = None
+        self.on_config_change = lambda: None  # set by the node set: its frame routes are stale
         self.t = 0.0
         self._next_heartbeat = 0.0
+        self._next_clock_check = -1.0  # no heartbeat is due before this time
         self._rpdos: dict[int, _PdoConfig] | None = None
         self._tpdos: list[_PdoConfig] | None = None
         self._pending: dict[int, bytes] = {}
@@ -138,6 +147,7 @@ class EmulatedNode:
         self.node.nmt.send_command(0x81)  # reset: state 0, sends the boot-up frame
         self.node.nmt.send_command(0x80)  # -> pre-operational, starts the heartbeat
         self._next_heartbeat = self.t
+        self._next_clock_check = -1.0
 
     def _reset(self, application: bool) -> None:
         """NMT reset node (application: the whole dictionary) or reset communication."""
@@ -146,10 +156,10 @@ class EmulatedNode:
             if application or 0x1000 <= index <= 0x1FFF:
                 del store[index]
         self._cache.clear()
-        self._rpdos = self._tpdos = None
+        self._invalidate_config()
         self._pending.clear()
         self._consumed.clear()
-        self.heartbeat_lost.clear()
+        self.clear_heartbeat_loss()
         self.device_reset(application)
 
     def device_reset(self, application: bool) -> None:
@@ -176,36 +186,50 @@ class EmulatedNode:
         self.advance(t)
         rpdos, tpdos = self._pdo_config()
         operational = self.nmt_state == NMT_OPERATIONAL
-        if operational:
-            for cob_id, data in self._pending.items():
-                if cob_id in rpdos:
-                    self._apply_rpdo(rpdos[cob_id], data)
-        self._pending.clear()
+        if self._pending:
+            if operational:
+                for cob_id, data in self._pending.items():
+                    cfg = rpdos.get(cob_id)
+                    if cfg is not None:
+                        self._apply_rpdo(cfg, data)
+            self._pending.clear()
         self.device_step(t)
         self._sync_count += 1
         if operational:
+            count = self._sync_count
             for cfg in tpdos:
-                if (
-                    cfg.synchronous
-                    and cfg.transmission_type
-                    and self._sync_count % cfg.transmission_type == 0
-                ):
+                every = cfg.transmission_type
+                if every and every <= 240 and count % every == 0:
                     self._send(cfg.cob_id, self._sample_tpdo(cfg))
 
     def advance(self, t: float) -> None:
         """Move the node's clock: heartbeat production and consumption."""
         self.t = t
+        if t < self._next_clock_check:
+            return  # nothing can be due yet (the check is never later than the first due time)
         period = self.node.nmt.heartbeat_ms / 1000.0
         if period > 0 and t >= self._next_heartbeat:
             self._send(0x700 + self.node.id, bytes([self.nmt_state]))
             self._next_heartbeat = t + period
+        due = self._next_heartbeat if period > 0 else float("inf")
         for node_id, (time_ms, seen) in self._consumed.items():
-            if time_ms and node_id not in self.heartbeat_lost and t - seen > time_ms / 1000.0:
+            if not time_ms or node_id in self.heartbeat_lost:
+                continue
+            if t - seen > time_ms / 1000.0:
                 self.heartbeat_lost.add(node_id)
                 self.emcy(
                     EMCY_HEARTBEAT, ERROR_REGISTER_COMMUNICATION, struct.pack("<B4x", node_id)
                 )
                 self.on_heartbeat_lost(node_id)
+            else:
+                # a heartbeat seen later only moves this deadline on: checking early is safe
+                due = min(due, seen + time_ms / 1000.0 - 1e-9)
+        self._next_clock_check = due
+
+    def clear_heartbeat_loss(self) -> None:
+        """Monitor every consumed heartbeat again (a reset, a fault reset)."""
+        self.heartbeat_lost.clear()
+        self._next_clock_check = -1.0
 
     def device_step(self, t: float) -> None:
         """Override: the device's own work at each SYNC (sampling, physics)."""
@@ -248,18 +272,36 @@ class EmulatedNode:
 
     # -- PDO engine -----------------------------------------------------------------------------
     def _on_od_write(self, index: int, subindex: int, od, data: bytes) -> None:
+        """Every write through canopen (SDO, watched RPDO objects): cache, configuration."""
         self._cache[(index, subindex)] = bytes(data)
         if 0x1400 <= index <= 0x1BFF:
-            self._rpdos = self._tpdos = None  # re-read at the next use
+            self._invalidate_config()  # re-read at the next use
         elif index == 0x1016:
             self._consumed.clear()
-            self._rpdos = None  # re-read the consumer list too
+            self._invalidate_config()  # re-read the consumer list too
+        elif index == 0x1017:
+            self._next_clock_check = -1.0  # the producer time changed
+        if index in self.WATCHED_OBJECTS:
+            self.on_object_written(index, subindex, bytes(data))
+
+    def on_object_written(self, index: int, subindex: int, data: bytes) -> None:
+        """Override: the device's reaction to a write of one of its ``WATCHED_OBJECTS``."""
+
+    def _invalidate_config(self) -> None:
+        self._rpdos = self._tpdos = None
+        self._next_clock_check = -1.0
+        self.on_config_change()
 
     def _pdo_config(self) -> tuple[dict[int, _PdoConfig], list[_PdoConfig]]:
         if self._rpdos is None or self._tpdos is None:
             self._load_pdo_config()
         assert self._rpdos is not None and self._tpdos is not None
         return self._rpdos, self._tpdos
+
+    def listened_cob_ids(self) -> set[int]:
+        """The non-SYNC frames this node takes: its RPDOs and the heartbeats it consumes."""
+        rpdos, _ = self._pdo_config()
+        return set(rpdos) | {0x700 + node_id for node_id in self._consumed}
 
     def _load_pdo_config(self) -> None:
         self._rpdos = {}
@@ -276,7 +318,13 @@ class EmulatedNode:
                 for s in range(1, self._u8(mapping + i, 0) + 1):
                     raw = self._u32(mapping + i, s)
                     entries.append((raw >> 16, (raw >> 8) & 0xFF, (raw & 0xFF) // 8))
-                cfg = _PdoConfig(cob & 0x7FF, self._u8(comm + i, 2), entries)
+                cfg = _PdoConfig(
+                    cob & 0x7FF,
+                    self._u8(comm + i, 2),
+                    entries,
+                    length=sum(e[2] for e in entries),
+                    writes=self._compile_writes(entries) if target == "r" else (),
+                )
                 if target == "r":
                     self._rpdos[cfg.cob_id] = cfg
                 else:
@@ -288,6 +336,31 @@ class EmulatedNode:
                 if node_id and time_ms:
                     self._consumed.setdefault(node_id, (time_ms, self.t))
 
+    def _compile_writes(
+        self, entries: list[tuple[int, int, int]]
+    ) -> tuple[tuple[int, int, int, int, bool], ...]:
+        """Where each mapped object of an RPDO goes. An object is *plain* when it exists with
+        the mapped size and nothing watches it: the RPDO stores it directly. Anything else
+        goes through ``LocalNode.set_data``, with its checks and callbacks."""
+        od = self.node.object_dictionary
+        watched = self.WATCHED_OBJECTS | {0x1016, 0x1017}
+        writes, offset = [], 0
+        for index, subindex, size in entries:
+            if index not in DUMMY_INDICES:
+                try:
+                    var = od.get_variable(index, subindex)
+                except (KeyError, TypeError):
+                    var = None
+                plain = (
+                    var is not None
+                    and len(var) == 8 * size
+                    and index not in watched
+                    and not 0x1400 <= index <= 0x1BFF
+                )
+                writes.append((index, subindex, offset, size, plain))
+            offset += size
+        return tuple(writes)
+
     def _heartbeat_seen(self, node_id: int) -> None:
         if node_id in self._consumed:
             time_ms, _ = self._consumed[node_id]
@@ -297,14 +370,24 @@ class EmulatedNode:
         if len(data) < cfg.length:
             self.emcy(EMCY_PDO_LENGTH, ERROR_REGISTER_COMMUNICATION)
             return
-        offset = 0
-        for index, subindex, size in cfg.entries:
-            if index not in DUMMY_INDICES:
-                self.node.set_data(index, subindex, data[offset : offset + size])
-            offset += size
+        store, cache = self.node.data_store, self._cache
+        for index, subindex, offset, size, plain in cfg.writes:
+            value = bytes(data[offset : offset + size])
+            if plain:
+                store.setdefault(index, {})[subindex] = value
+                cache[(index, subindex)] = value
+            else:
+                self.node.set_data(index, subindex, value)
 
     def _sample_tpdo(self, cfg: _PdoConfig) -> bytes:
-        return b"".join(self.raw(i, s)[:n] for i, s, n in cfg.entries)
+        cache = self._cache
+        parts = []
+        for index, subindex, size in cfg.entries:
+            value = cache.get((index, subindex))
+            if value is None:
+                value = self.raw(index, subindex)
+            parts.append(value[:size])
+        return b"".join(parts)
 
     def raw(self, index: int, subindex: int) -> bytes:
         """The object's current value as bytes (cached; kept current by every write)."""

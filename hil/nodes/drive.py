@@ -45,6 +45,8 @@ class CablePort(Protocol):
 
 
 class DriveEmulator(EmulatedNode):
+    WATCHED_OBJECTS = frozenset({0x6040, 0x6060})  # controlword, modes of operation
+
     def __init__(
         self,
         spec: Node,
@@ -61,7 +63,6 @@ class DriveEmulator(EmulatedNode):
         self.current_a = 0.0
         self._controlword = 0
         self._last_t: float | None = None
-        self.node.add_write_callback(self._on_write)
         self.device_reset(application=True)
 
     # -- dictionary -----------------------------------------------------------------------------
@@ -76,14 +77,14 @@ class DriveEmulator(EmulatedNode):
             self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
 
-    def _on_write(self, index: int, subindex: int, od, data: bytes) -> None:
+    def on_object_written(self, index: int, subindex: int, data: bytes) -> None:
         if index == 0x6040:
             word = int.from_bytes(data, "little")
             new = cia402.next_state(self.state, word, self._controlword, self._quick_stop_option)
             if self.state is State.FAULT and new is not State.FAULT:
                 self.clear_errors()
                 self._store(0x603F, 0, b"\0\0")
-                self.heartbeat_lost.clear()
+                self.clear_heartbeat_loss()
             self._controlword = word
             self._set_state(new)
         elif index == 0x6060:
