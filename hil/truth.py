@@ -23,30 +23,49 @@ LEG_SIGNALS = (
 )
 
 
+COLUMNS = ("t", "belt_speed", *(f"{side}_{name}" for side in SIDES for name in LEG_SIGNALS))
+
+
 class TruthRecorder:
+    """One row per control period, kept as a tuple (one append per period, not one per
+    value); ``arrays`` turns the rows into columns once, at the end."""
+
     def __init__(self) -> None:
-        self.rows: dict[str, list[float]] = {"t": [], "belt_speed": []}
-        for side in SIDES:
-            for name in LEG_SIGNALS:
-                self.rows[f"{side}_{name}"] = []
+        self.rows: list[tuple[float, ...]] = []
 
     def record(self, rig: Rig, t: float) -> None:
-        rows = self.rows
-        rows["t"].append(t)
-        rows["belt_speed"].append(rig.treadmill.speed)
-        for side in SIDES:
-            leg = rig.legs[side]
-            kin = leg.truth()
-            rows[f"{side}_moment"].append(kin.ankle_moment)
-            rows[f"{side}_shank"].append(kin.shank_angle)
-            rows[f"{side}_dorsiflexion"].append(kin.dorsiflexion)
-            rows[f"{side}_force"].append(leg.cable.force_n)
-            rows[f"{side}_load_cell"].append(leg.last_reading)
-            rows[f"{side}_retraction"].append(leg.motor.retraction_mm)
-            rows[f"{side}_migration"].append(leg.cable.migration_mm)
+        left, right = rig.legs["left"], rig.legs["right"]
+        kl, kr, cl, cr = left.kin, right.kin, left.cable, right.cable
+        self.rows.append(
+            (
+                t,
+                rig.treadmill.speed,
+                kl.ankle_moment,
+                kl.shank_angle,
+                kl.shank_angle + kl.foot_pitch,
+                cl.force_n,
+                left.last_reading,
+                left.motor.retraction_mm,
+                cl.migration_mm,
+                kr.ankle_moment,
+                kr.shank_angle,
+                kr.shank_angle + kr.foot_pitch,
+                cr.force_n,
+                right.last_reading,
+                right.motor.retraction_mm,
+                cr.migration_mm,
+            )
+        )
+
+    def column(self, name: str) -> np.ndarray:
+        return self._table()[:, COLUMNS.index(name)]
+
+    def _table(self) -> np.ndarray:
+        return np.asarray(self.rows, dtype=float).reshape(-1, len(COLUMNS))
 
     def arrays(self, rig: Rig) -> dict[str, np.ndarray]:
-        arrays = {k: np.asarray(v) for k, v in self.rows.items()}
+        table = self._table()
+        arrays = {name: table[:, i].copy() for i, name in enumerate(COLUMNS)}
         for side in SIDES:
             leg = rig.legs[side]
             arrays[f"{side}_heel_strikes"] = leg.heel_strikes

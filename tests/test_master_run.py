@@ -52,7 +52,7 @@ def test_lock_step_run_walks_and_shuts_down():
         assert max(trace["left_force"]) > 0.8 * master.exo.params.amplitude_n
         # the controller read what the load-cell node sent, to the 0.1 N of the wire format,
         # less the zero it measured with the cable slack
-        sent = np.asarray(nodes.truth.rows["left_load_cell"]) - master.zeroing.tare["left"]
+        sent = nodes.truth.column("left_load_cell") - master.zeroing.tare["left"]
         n = min(len(sent), len(trace["left_force"]))
         half = n // 2  # after the standing calibration, when the zero is applied
         assert np.max(np.abs(trace["left_force"][half:n] - sent[half:n])) <= 0.051

@@ -26,6 +26,7 @@ telemetry. So the plan shares frames where CANopen allows it:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 CONTROL_RATE_HZ = 1000
@@ -362,17 +363,13 @@ class DriveScaling:
     pulley_radius_mm: float = 20.0
     gear_ratio: float = 66.0
     increments_per_motor_rev: int = 4096
+    #: cable millimetres per increment, computed once: both ends convert every PDO with it
+    mm_per_count: float = field(init=False)
 
-    @property
-    def mm_per_count(self) -> float:
-        import math
-
-        return (
-            2.0
-            * math.pi
-            * self.pulley_radius_mm
-            / (self.gear_ratio * self.increments_per_motor_rev)
-        )
+    def __post_init__(self) -> None:
+        circumference = 2.0 * math.pi * self.pulley_radius_mm
+        per_count = circumference / (self.gear_ratio * self.increments_per_motor_rev)
+        object.__setattr__(self, "mm_per_count", per_count)
 
     def counts(self, mm: float) -> int:
         return round(mm / self.mm_per_count)

@@ -24,12 +24,16 @@ SIGNALS = (
 )
 
 
+FLAGS = frozenset({"stance", "assisting"})  # stored as booleans
+COLUMNS = ("t", *(f"{side}_{name}" for side in SIDES for name in SIGNALS))
+
+
 @dataclass
 class CycleTrace:
-    t: list[float] = field(default_factory=list)
-    legs: dict[str, dict[str, list]] = field(
-        default_factory=lambda: {s: {k: [] for k in SIGNALS} for s in SIDES}
-    )
+    """One row per control period, kept as a tuple (one append per period, not one per
+    value); ``arrays`` turns the rows into columns once, at the end."""
+
+    rows: list[tuple] = field(default_factory=list)
 
     def record(
         self,
@@ -38,23 +42,26 @@ class CycleTrace:
         feedback: dict[str, DriveFeedback],
         commands: dict[str, LegCommand],
     ) -> None:
-        self.t.append(t)
+        row: list = [t]
         for side in SIDES:
             c, fb, leg = commands[side], feedback[side], exo.legs[side]
-            sig = self.legs[side]
-            sig["f_des"].append(c.f_des)
-            sig["force"].append(fb.force_n)
-            sig["shank"].append(leg.shank_predictor.angle if leg.tracker.latest else 0.0)
-            sig["stance"].append(c.in_stance)
-            sig["assisting"].append(c.mode is Mode.ASSIST)
-            sig["v_fb"].append(c.v_fb)
-            sig["v_ff"].append(c.v_ff)
-            sig["velocity"].append(c.velocity_mm_s)
-            sig["retraction"].append(fb.retraction_mm)
+            row += (
+                c.f_des,
+                fb.force_n,
+                leg.shank_predictor.angle if leg.tracker.latest else 0.0,
+                c.in_stance,
+                c.mode is Mode.ASSIST,
+                c.v_fb,
+                c.v_ff,
+                c.velocity_mm_s,
+                fb.retraction_mm,
+            )
+        self.rows.append(tuple(row))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        out = {"t": np.asarray(self.t)}
-        for side, signals in self.legs.items():
-            for name, values in signals.items():
-                out[f"{side}_{name}"] = np.asarray(values)
+        table = np.asarray(self.rows, dtype=float).reshape(-1, len(COLUMNS))
+        out = {}
+        for i, name in enumerate(COLUMNS):
+            column = table[:, i].copy()
+            out[name] = column.astype(bool) if name.partition("_")[2] in FLAGS else column
         return out

@@ -15,6 +15,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
+NOISE_BLOCK = 1024
+
+
+class NormalStream:
+    """Standard normal draws, taken from the generator in blocks. A scalar draw from numpy's
+    ``Generator`` costs ~0.8 us, and the sensors draw six per millisecond; a block gives the
+    very same sequence as one draw after another (checked in the tests), at a tenth of it."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self._block: list[float] = []
+        self._next = 0
+
+    def __call__(self) -> float:
+        i = self._next
+        if i == len(self._block):
+            self._block = self.rng.standard_normal(NOISE_BLOCK).tolist()
+            i = 0
+        self._next = i + 1
+        return self._block[i]
+
 
 @dataclass(frozen=True, slots=True)
 class ImuParams:
@@ -40,6 +61,7 @@ class ImuSensor:
         self.rng = rng
         self.offset = params.mounting_offset_deg * float(rng.standard_normal())
         self.bias = params.rate_bias_dps * float(rng.choice((-1.0, 1.0)))
+        self.noise = NormalStream(rng)
         self._history: deque[tuple[float, float, float]] = deque()
 
     def record(self, t: float, angle: float, rate: float) -> None:
@@ -60,17 +82,15 @@ class ImuSensor:
             sample = entry
         _, angle, rate = sample
         p = self.params
-        pitch = self.sign * angle + self.offset + p.angle_noise_deg * self.rng.standard_normal()
-        rate = self.sign * rate + self.bias + p.rate_noise_dps * self.rng.standard_normal()
-        return float(pitch), float(rate)
+        pitch = self.sign * angle + self.offset + p.angle_noise_deg * self.noise()
+        rate = self.sign * rate + self.bias + p.rate_noise_dps * self.noise()
+        return pitch, rate
 
 
 class LoadCell:
     def __init__(self, params: LoadCellParams, rng: np.random.Generator) -> None:
         self.params = params
-        self.rng = rng
+        self.noise = NormalStream(rng)
 
     def read(self, force_n: float) -> float:
-        return (
-            force_n + self.params.offset_n + self.params.noise_n * float(self.rng.standard_normal())
-        )
+        return force_n + self.params.offset_n + self.params.noise_n * self.noise()
