@@ -14,7 +14,7 @@ steps, and the feedforward integrates the ankle's actual rotation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_py.core.angles import LegKinematics
 from firmware_py.core.gait_events import EventKind, GaitEvent
@@ -45,17 +45,19 @@ MIGRATION_SAMPLE_FORCE_N = 15.0
 MIGRATION_SAMPLES = 20
 
 
-@dataclass(frozen=True, slots=True)
-class DriveFeedback:
-    """What one control period reads: drive position and speed, and the load cell."""
+class DriveFeedback(NamedTuple):
+    """What one control period reads: drive position and speed, and the load cell.
+
+    Value types of the 1 kHz path are NamedTuples: immutable like a frozen dataclass, but one
+    is built in 0.46 us where a frozen dataclass takes 1.25 us (measured here), and the loop
+    builds a dozen per millisecond."""
 
     retraction_mm: float  # x, pulley angle times radius
     retraction_rate_mm_s: float
     force_n: float  # F_meas
 
 
-@dataclass(frozen=True, slots=True)
-class LegCommand:
+class LegCommand(NamedTuple):
     """What one control period writes, with the signals worth logging."""
 
     velocity_mm_s: float  # retraction speed command

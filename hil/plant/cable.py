@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 DEG = math.pi / 180.0
 
@@ -42,8 +43,9 @@ class CableParams:
     migration_tau_s: float = 1.2  # at F_ref: ~95 % after 8-10 stances of 0.35 s at peak load
 
 
-@dataclass(frozen=True, slots=True)
-class CableState:
+class CableState(NamedTuple):
+    """The cable's state after a step (a NamedTuple: built every millisecond)."""
+
     force_n: float = 0.0  # at the heel load cell
     motor_tension_n: float = 0.0  # at the pulley
     hysteresis: float = 0.0  # s in [-1, 1]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,8 +46,9 @@ class PersonParams:
     k_ankle_nm_per_deg_kg: float = 0.08
 
 
-@dataclass(frozen=True, slots=True)
-class LegKinematicsTruth:
+class LegKinematicsTruth(NamedTuple):
+    """One leg's true motion now (a NamedTuple: built every millisecond)."""
+
     shank_angle: float  # deg
     shank_rate: float  # deg/s
     foot_pitch: float  # deg, with the assistance's plantarflexion

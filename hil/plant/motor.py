@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,8 +53,9 @@ class MotorParams:
         return max(0.0, self.cable_speed_mm_s(rpm))
 
 
-@dataclass(frozen=True, slots=True)
-class MotorState:
+class MotorState(NamedTuple):
+    """The motor's state after a step (a NamedTuple: built every millisecond)."""
+
     speed_mm_s: float = 0.0  # cable speed at the pulley, retraction positive
     retraction_mm: float = 0.0
     current_a: float = 0.0
