@@ -23,12 +23,13 @@ import itertools
 import json
 import math
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from pathlib import Path
 
 import numpy as np
 
 SIGNALS = ("shank_angle", "foot_pitch", "ankle_moment")
+TABLE_NODES = 512  # Hermite nodes per cycle: < 1.2e-6 deg and 0.002 deg/s from the series
 MODEL_PATH = Path(__file__).with_name("gait_model.json")
 RAMP_GRADE_DEG = math.degrees(math.atan(0.08))
 ACTIVITIES = ("LW", "LR", "RA", "RD")
@@ -73,6 +74,70 @@ class GaitShape:
     def sample(self, phase: np.ndarray) -> np.ndarray:
         """Values of the three signals at many phases: (3, n)."""
         return self.coefficients @ fourier_basis(phase, self.harmonics).T
+
+    def sample_slopes(self, phase: np.ndarray) -> np.ndarray:
+        """d/dphase of the three signals at many phases: (3, n)."""
+        k = np.arange(1, self.harmonics + 1)
+        x = 2.0 * np.pi * np.asarray(phase)[:, None] * k
+        a, b = self.coefficients[:, 1::2], self.coefficients[:, 2::2]
+        return 2.0 * np.pi * ((b * k) @ np.cos(x).T - (a * k) @ np.sin(x).T)
+
+    @cached_property
+    def table(self) -> GaitTable:
+        """The cycle tabulated for the 1 kHz loop (built once per shape)."""
+        return GaitTable.of(self)
+
+
+class GaitTable:
+    """One gait cycle for the 1 kHz loop: the series' values and phase slopes at
+    ``TABLE_NODES`` phases, between them a cubic Hermite spline, exact at the nodes.
+
+    Evaluating 12 harmonics of three signals with numpy took ~45 us a call, twice a
+    millisecond; a spline through values and slopes is a few multiplications per signal, and
+    at 512 nodes it stays within 1.2e-6 deg and 0.002 deg/s of the series on every condition
+    of the model (``tests/test_gait_model.py``), far under the IMUs' 0.01 deg resolution.
+    """
+
+    def __init__(self, values: np.ndarray, slopes: np.ndarray) -> None:
+        n = values.shape[1] - 1  # the last node repeats the first (periodic)
+        self.nodes = n
+        self.step = 1.0 / n
+        self.shank, self.foot, self.moment = (v.tolist() for v in values)
+        self.shank_slope, self.foot_slope, self.moment_slope = (
+            s.tolist() for s in slopes * self.step
+        )
+
+    @classmethod
+    def of(cls, shape: GaitShape, nodes: int = TABLE_NODES) -> GaitTable:
+        phases = np.arange(nodes + 1) / nodes
+        return cls(shape.sample(phases), shape.sample_slopes(phases))
+
+    def evaluate(self, phase: float) -> tuple[float, float, float, float, float]:
+        """(shank, d shank/d phase, foot, d foot/d phase, moment) at ``phase`` in [0, 1)."""
+        x = phase * self.nodes
+        i = min(int(x), self.nodes - 1)
+        u = x - i
+        u2 = u * u
+        u3 = u2 * u
+        # Hermite basis on [node i, node i + 1]; the slopes are stored times the node step
+        h00 = 2.0 * u3 - 3.0 * u2 + 1.0
+        h01 = 1.0 - h00
+        h10 = u3 - 2.0 * u2 + u
+        h11 = u3 - u2
+        g0 = 6.0 * (u2 - u)  # d h00 / du; d h01 / du = -g0
+        g10 = 3.0 * u2 - 4.0 * u + 1.0
+        g11 = 3.0 * u2 - 2.0 * u
+        j = i + 1
+        sv, ss, fv, fs = self.shank, self.shank_slope, self.foot, self.foot_slope
+        mv, ms = self.moment, self.moment_slope
+        n = self.nodes
+        return (
+            h00 * sv[i] + h01 * sv[j] + h10 * ss[i] + h11 * ss[j],
+            (g0 * (sv[i] - sv[j]) + g10 * ss[i] + g11 * ss[j]) * n,
+            h00 * fv[i] + h01 * fv[j] + h10 * fs[i] + h11 * fs[j],
+            (g0 * (fv[i] - fv[j]) + g10 * fs[i] + g11 * fs[j]) * n,
+            h00 * mv[i] + h01 * mv[j] + h10 * ms[i] + h11 * ms[j],
+        )
 
 
 @cache

@@ -12,35 +12,6 @@ import struct
 from firmware_py.canbus import plan
 
 _STRUCT_CODES = {"i8": "b", "u8": "B", "i16": "h", "u16": "H", "i32": "i", "u32": "I"}
-
-
-class PdoCodec:
-    def __init__(self, pdo: plan.Pdo) -> None:
-        self.pdo = pdo
-        self.struct = struct.Struct("<" + "".join(_STRUCT_CODES[f.dtype] for f in pdo.fields))
-        self.scales = tuple(f.scale for f in pdo.fields)
-        self.signals = tuple(f.signal for f in pdo.fields)
-
-    def unpack_raw(self, data: bytes) -> tuple[int, ...]:
-        return self.struct.unpack_from(data)
-
-    def unpack(self, data: bytes) -> tuple[float, ...]:
-        """Physical values (raw times scale)."""
-        return tuple(r * s for r, s in zip(self.struct.unpack_from(data), self.scales, strict=True))
-
-    def pack_raw(self, *raw: int) -> bytes:
-        return self.struct.pack(*raw)
-
-    def pack(self, *values: float) -> bytes:
-        """From physical values, rounded and saturated to each field's integer range."""
-        return self.struct.pack(
-            *(
-                _saturate(round(v / s), f.dtype)
-                for v, s, f in zip(values, self.scales, self.pdo.fields, strict=True)
-            )
-        )
-
-
 _RANGES = {
     "i8": (-128, 127),
     "u8": (0, 255),
@@ -51,9 +22,30 @@ _RANGES = {
 }
 
 
-def _saturate(value: int, dtype: str) -> int:
-    lo, hi = _RANGES[dtype]
-    return lo if value < lo else hi if value > hi else value
+class PdoCodec:
+    def __init__(self, pdo: plan.Pdo) -> None:
+        self.pdo = pdo
+        self.struct = struct.Struct("<" + "".join(_STRUCT_CODES[f.dtype] for f in pdo.fields))
+        self.scales = tuple(f.scale for f in pdo.fields)
+        self.signals = tuple(f.signal for f in pdo.fields)
+        self._ranges = tuple(_RANGES[f.dtype] for f in pdo.fields)
+        self.unpack_raw = self.struct.unpack_from  # (data) -> raw integers
+        self.pack_raw = self.struct.pack  # (*raw) -> bytes
+
+    def unpack(self, data: bytes | bytearray) -> tuple[float, ...]:
+        """Physical values (raw times scale)."""
+        raw = self.struct.unpack_from(data)
+        return tuple([r * s for r, s in zip(raw, self.scales, strict=True)])
+
+    def pack(self, *values: float) -> bytes:
+        """From physical values, rounded and saturated to each field's integer range."""
+        if len(values) != len(self.scales):
+            raise ValueError(f"{self.pdo.name} has {len(self.scales)} fields, got {len(values)}")
+        raw = []
+        for v, s, (lo, hi) in zip(values, self.scales, self._ranges, strict=True):
+            r = round(v / s)
+            raw.append(lo if r < lo else hi if r > hi else r)
+        return self.struct.pack(*raw)
 
 
 CODECS = {p.name: PdoCodec(p) for p in plan.PDOS}

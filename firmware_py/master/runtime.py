@@ -109,8 +109,15 @@ class ControllerMaster:
             plan.PDO_BY_NAME["DRIVE_FB_RIGHT"].cob_id,
             plan.PDO_BY_NAME["LOADCELL"].cob_id,
         )
+        self._required_set = frozenset(self._required)
         self._imu_cob = {plan.PDO_BY_NAME[f"IMU_{s.upper()}"].cob_id: s for s in SIDES}
         self._fb_cob = {plan.PDO_BY_NAME[f"DRIVE_FB_{s.upper()}"].cob_id: s for s in SIDES}
+        self._fb_unpack = {
+            cob: CODECS[plan.PDO_BY_COB[cob].name].unpack_raw for cob in self._fb_cob
+        }
+        self._cmd_cob = plan.PDO_BY_NAME["DRIVE_CMD"].cob_id
+        self._state_of_status: dict[int, State] = {}  # decode_statusword, memoised
+        self._next_heartbeat_check = 0.0  # no heartbeat can be overdue before this time
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
         )
@@ -120,15 +127,15 @@ class ControllerMaster:
         self.bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
 
     def _receive(self, msg: can.Message) -> None:
-        cob = msg.arbitration_id
         if msg.is_error_frame or msg.is_remote_frame:
             return
-        data = bytes(msg.data)
+        cob = msg.arbitration_id
+        data = msg.data  # read only: every decoder unpacks from it
         self._last_seen[cob] = self.sync_count
-        if cob in self._imu_cob:
-            self._on_imu(self._imu_cob[cob], data)
-        elif cob in self._fb_cob or cob == self._required[2]:
+        if cob in self._required_set:
             self._feedback_raw[cob] = data
+        elif cob in self._imu_cob:
+            self._on_imu(self._imu_cob[cob], data)
         elif 0x701 <= cob <= 0x77F:
             self._on_heartbeat(cob - 0x700, data)
         elif 0x081 <= cob <= 0x0FF:
@@ -141,7 +148,7 @@ class ControllerMaster:
             self.trip(f"{_label(node_id)} rebooted (boot-up frame during operation)")
         elif data and data[0] != 5:
             self.trip(f"{_label(node_id)} left Operational (NMT state {data[0]})")
-        self._heartbeat_t[node_id] = self.t
+        self._heartbeat_t[node_id] = self.t  # a later deadline: the next check may be early
 
     def _on_emcy(self, node_id: int, data: bytes) -> None:
         if len(data) < 8:
@@ -226,14 +233,19 @@ class ControllerMaster:
         if self.realtime:
             self._collect_realtime()
             return
-        for cob in self._required:
-            self._feedback_raw.pop(cob, None)
-        deadline = time.monotonic() + LOCKSTEP_DEADLINE_S
-        while not all(cob in self._feedback_raw for cob in self._required):
-            remaining = deadline - time.monotonic()
-            msg = self.bus.recv(max(remaining, 0.0)) if remaining > 0 else None
+        raw = self._feedback_raw  # holds the required TPDOs only
+        raw.clear()
+        recv, receive, required = self.bus.recv, self._receive, len(self._required)
+        deadline = None
+        while len(raw) < required:
+            msg = recv(0.0)
             if msg is None:
-                missing = [c for c in self._required if c not in self._feedback_raw]
+                if deadline is None:
+                    deadline = time.monotonic() + LOCKSTEP_DEADLINE_S
+                remaining = deadline - time.monotonic()
+                msg = recv(remaining) if remaining > 0 else None
+            if msg is None:
+                missing = [c for c in self._required if c not in raw]
                 names = ", ".join(
                     f"{plan.PDO_BY_COB[c].name} from {plan.PDO_BY_COB[c].producer}" for c in missing
                 )
@@ -241,9 +253,9 @@ class ControllerMaster:
                     f"no {names} for SYNC {self.sync_count} within {LOCKSTEP_DEADLINE_S:.1f} s"
                 )
                 return
-            self._receive(msg)
-        while (msg := self.bus.recv(0.0)) is not None:
-            self._receive(msg)
+            receive(msg)
+        while (msg := recv(0.0)) is not None:
+            receive(msg)
 
     def _collect_realtime(self) -> None:
         deadline = time.perf_counter() + REALTIME_FEEDBACK_WAIT_S
@@ -264,11 +276,8 @@ class ControllerMaster:
     def _supervise(self) -> None:
         if self.fault_reason is not None:
             return
-        for n in plan.SLAVES:
-            seen = self._heartbeat_t.setdefault(n.node_id, self.t)
-            if self.t - seen > HEARTBEAT_TIMEOUT_S:
-                self.trip(f"{_label(n.node_id)} heartbeat lost for {1000 * (self.t - seen):.0f} ms")
-                return
+        if self.t >= self._next_heartbeat_check and self._heartbeats_lost():
+            return
         if self.realtime:
             for cob in self._required:
                 age = self.sync_count - self._last_seen.get(cob, 0)
@@ -280,8 +289,10 @@ class ControllerMaster:
             raw = self._feedback_raw.get(cob)
             if raw is None:
                 continue
-            _, status = CODECS[plan.PDO_BY_COB[cob].name].unpack_raw(raw)
-            state = cia402.decode_statusword(status)
+            status = self._fb_unpack[cob](raw)[1]
+            state = self._state_of_status.get(status)
+            if state is None:
+                state = self._state_of_status[status] = cia402.decode_statusword(status)
             if (
                 state is not State.OPERATION_ENABLED
                 and self._controlword[side] == Command.ENABLE_OPERATION
@@ -290,6 +301,19 @@ class ControllerMaster:
                     f"{plan.drive(side).name}: drive in {state.value} (statusword 0x{status:04X})"
                 )
                 return
+
+    def _heartbeats_lost(self) -> bool:
+        """Trip on a node silent beyond the timeout; else set when the next one can be due."""
+        seen_times = []
+        for n in plan.SLAVES:
+            seen = self._heartbeat_t.setdefault(n.node_id, self.t)
+            if self.t - seen > HEARTBEAT_TIMEOUT_S:
+                self.trip(f"{_label(n.node_id)} heartbeat lost for {1000 * (self.t - seen):.0f} ms")
+                return True
+            seen_times.append(seen)
+        # a heartbeat received meanwhile only moves a deadline later: checking early is safe
+        self._next_heartbeat_check = min(seen_times) + HEARTBEAT_TIMEOUT_S - 1e-6
+        return False
 
     def _feedback(self) -> dict[str, DriveFeedback]:
         force_l, force_r = CODECS["LOADCELL"].unpack(
@@ -301,13 +325,14 @@ class ControllerMaster:
             tare = self.zeroing.tare
             self.log(f"load cells zeroed: left {tare['left']:+.2f} N, right {tare['right']:+.2f} N")
         out = {}
+        mm = self.scaling.mm
         for cob, side in self._fb_cob.items():
             raw = self._feedback_raw.get(cob)
             last = self._position[side]
             if raw is None:
                 x = last[0] if last is not None else 0.0
             else:
-                x = self.scaling.mm(CODECS[plan.PDO_BY_COB[cob].name].unpack_raw(raw)[0])
+                x = mm(self._fb_unpack[cob](raw)[0])
                 seen = self._last_seen.get(cob, self.sync_count)
                 if last is not None and seen > last[1]:
                     # the speed over the SYNCs between two samples: a stale cycle in real
@@ -332,11 +357,15 @@ class ControllerMaster:
             self._send(0x700 + plan.CONTROLLER.node_id, b"\x05")
 
     def _send_commands(self, commands: dict[str, LegCommand]) -> None:
-        speeds = [
-            self.scaling.counts(commands[s].velocity_mm_s) if commands[s].enable else 0
-            for s in SIDES
-        ]
-        self._send(plan.PDO_BY_NAME["DRIVE_CMD"].cob_id, CODECS["DRIVE_CMD"].pack_raw(*speeds))
+        counts = self.scaling.counts
+        left, right = commands["left"], commands["right"]
+        self._send(
+            self._cmd_cob,
+            CODECS["DRIVE_CMD"].pack_raw(
+                counts(left.velocity_mm_s) if left.enable else 0,
+                counts(right.velocity_mm_s) if right.enable else 0,
+            ),
+        )
         for side in SIDES:
             word = int(
                 Command.ENABLE_OPERATION if commands[side].enable else Command.DISABLE_VOLTAGE

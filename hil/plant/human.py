@@ -145,25 +145,27 @@ class Person:
         if self.t < self.start_s:  # standing upright, foot flat
             return LegKinematicsTruth(0.0, 0.0, 0.0, 0.0, 0.0, True)
         shape = self.shape()
-        values, slopes = shape.evaluate(leg.fraction)
+        fraction = leg.fraction
+        shank, shank_slope, foot, foot_slope, moment = shape.table.evaluate(fraction)
         rate = 1.0 / shape.stride_time
-        stance = leg.fraction < shape.foot_off_phase
+        stance = fraction < shape.foot_off_phase
         if stance:
             rate *= self.belt_speed / self.walking_speed if self.walking_speed > 0 else 1.0
-        rates = slopes * rate
+        shank_rate, foot_rate = shank_slope * rate, foot_slope * rate
         # Gait initiation: from standing into the gait over INITIATION_S (a smoothstep blend).
         u = (self.t - self.start_s) / INITIATION_S
         if u < 1.0:
             w = u * u * (3.0 - 2.0 * u)
             dw = 6.0 * u * (1.0 - u) / INITIATION_S
-            rates = w * rates + dw * values
-            values = w * values
+            shank_rate = w * shank_rate + dw * shank
+            foot_rate = w * foot_rate + dw * foot
+            shank, foot, moment = w * shank, w * foot, w * moment
         yield_deg = force_n * self.params.lever_arm_mm / 1000.0 / self.k_ankle if stance else 0.0
         return LegKinematicsTruth(
-            shank_angle=float(values[0]),
-            shank_rate=float(rates[0]),
-            foot_pitch=float(values[1]) - yield_deg,
-            foot_rate=float(rates[1]),
-            ankle_moment=float(values[2]),
+            shank_angle=shank,
+            shank_rate=shank_rate,
+            foot_pitch=foot - yield_deg,
+            foot_rate=foot_rate,
+            ankle_moment=moment,
             in_stance=stance,
         )
