@@ -24,6 +24,7 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
+import can
 import canopen
 from canopen.nmt import NmtSlave
 from canopen.objectdictionary import ObjectDictionary
@@ -184,8 +185,10 @@ class EmulatedNode:
     def on_sync(self, t: float) -> None:
         """A SYNC at simulated time ``t``: actuate RPDOs, let the device step, send TPDOs."""
         self.advance(t)
-        rpdos, tpdos = self._pdo_config()
-        operational = self.nmt_state == NMT_OPERATIONAL
+        rpdos, tpdos = self._rpdos, self._tpdos
+        if rpdos is None or tpdos is None:
+            rpdos, tpdos = self._pdo_config()
+        operational = self.node.nmt._state == NMT_OPERATIONAL
         if self._pending:
             if operational:
                 for cob_id, data in self._pending.items():
@@ -194,9 +197,8 @@ class EmulatedNode:
                         self._apply_rpdo(cfg, data)
             self._pending.clear()
         self.device_step(t)
-        self._sync_count += 1
+        count = self._sync_count = self._sync_count + 1
         if operational:
-            count = self._sync_count
             for cfg in tpdos:
                 every = cfg.transmission_type
                 if every and every <= 240 and count % every == 0:
@@ -399,8 +401,13 @@ class EmulatedNode:
 
     # -- helpers --------------------------------------------------------------------------------
     def _send(self, cob_id: int, data: bytes) -> None:
+        """A PDO or heartbeat, straight onto the network's bus. canopen's ``send_message``
+        takes a lock and checks a notifier thread for errors on every frame; a node set is
+        driven by one thread and has no notifier, so both are left out (its SDO, NMT and EMCY
+        frames still go through canopen)."""
         if self.network is not None:
-            self.network.send_message(cob_id, data)
+            frame = can.Message(arbitration_id=cob_id, data=data, is_extended_id=False)
+            self.network.bus.send(frame)
 
     def _store(self, index: int, subindex: int, data: bytes) -> None:
         """Write the device's own value (no access check, no callbacks)."""

@@ -29,6 +29,10 @@ from firmware_py.canbus.cia402 import State
 from firmware_py.canbus.plan import DriveScaling, Node
 from hil.nodes.base import ERROR_REGISTER_GENERIC, EmulatedNode
 
+I32 = struct.Struct("<i")
+U32 = struct.Struct("<I")
+POWERED = frozenset(s for s in State if cia402.drive_is_powered(s))
+STOPPING = frozenset({State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE})
 EMCY_OVERCURRENT = 0x2310
 EMCY_HEARTBEAT_FAULT = 0x8130
 ERROR_REGISTER_CURRENT = 0x02
@@ -94,9 +98,6 @@ class DriveEmulator(EmulatedNode):
     def _quick_stop_option(self) -> int:
         return struct.unpack("<h", self.raw(0x605A, 0))[0]
 
-    def _u32_obj(self, index: int) -> int:
-        return struct.unpack("<I", self.raw(index, 0))[0]
-
     @property
     def mode(self) -> int:
         return struct.unpack("<b", self.raw(0x6060, 0))[0]
@@ -124,18 +125,14 @@ class DriveEmulator(EmulatedNode):
     def device_step(self, t: float) -> None:
         dt = 0.0 if self._last_t is None else t - self._last_t
         self._last_t = t
-        target = self._target_velocity()
-        self.velocity_demand = self._ramp(self.velocity_demand, target, dt)
-        powered = cia402.drive_is_powered(self.state)
-        if (
-            self.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
-            and self.velocity_demand == 0.0
-        ):
+        self.velocity_demand = self._ramp(self.velocity_demand, self._target_velocity(), dt)
+        powered = self.state in POWERED
+        if self.state in STOPPING and self.velocity_demand == 0.0:
             if self.state is State.FAULT_REACTION_ACTIVE:
                 self._set_state(State.FAULT)  # transition 14
             elif self._quick_stop_option in (0, 1, 2, 3):
                 self._set_state(State.SWITCH_ON_DISABLED)  # transition 12
-            powered = cia402.drive_is_powered(self.state)
+            powered = self.state in POWERED
         if not powered:
             self.velocity_demand = 0.0
         x, v, current = self._measure(dt, powered)
@@ -143,17 +140,17 @@ class DriveEmulator(EmulatedNode):
 
     def _target_velocity(self) -> float:
         if self.state is State.OPERATION_ENABLED and self.mode == cia402.PROFILE_VELOCITY_MODE:
-            return float(struct.unpack("<i", self.raw(0x60FF, 0))[0])
+            return float(I32.unpack(self.raw(0x60FF, 0))[0])
         return 0.0  # quick stop, fault reaction, or not enabled: stop
 
     def _ramp(self, current: float, target: float, dt: float) -> float:
-        if self.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
-            limit = self._u32_obj(0x6085)
+        if self.state in STOPPING:
+            index = 0x6085
         elif abs(target) > abs(current) and target * current >= 0:
-            limit = self._u32_obj(0x6083)
+            index = 0x6083
         else:
-            limit = self._u32_obj(0x6084)
-        step = limit * dt
+            index = 0x6084
+        step = U32.unpack(self.raw(index, 0))[0] * dt
         if abs(target - current) <= step:
             return target
         return current + step if target > current else current - step
@@ -165,8 +162,8 @@ class DriveEmulator(EmulatedNode):
     def _publish(self, x_mm: float, v_mm_s: float, current_a: float) -> None:
         s = self.scaling
         self.current_a = current_a
-        self._store(0x6064, 0, struct.pack("<i", s.counts(x_mm)))
-        self._store(0x606C, 0, struct.pack("<i", s.counts(v_mm_s)))
+        self._store(0x6064, 0, I32.pack(s.counts(x_mm)))
+        self._store(0x606C, 0, I32.pack(s.counts(v_mm_s)))
 
     def _set_state(self, state: State) -> None:
         self.state = state
