@@ -14,6 +14,7 @@ progression on the belt with the ankle's compliance (``plant.human``), the tread
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,7 +67,7 @@ def _walk(person: Person, treadmill: Treadmill, stand_s: float, t: float, dt: fl
     """The belt from ``t`` to ``t + dt`` (its protocol follows the left leg's stride), then the
     person on it."""
     left = person.legs["left"]
-    stride = int(np.floor(left.phase)) if t + dt > stand_s else -1
+    stride = math.floor(left.phase) if t + dt > stand_s else -1
     belt = treadmill.step(t + dt, dt, stride, left.fraction)
     person.step(t, dt, belt)
 

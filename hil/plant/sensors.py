@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 NOISE_BLOCK = 1024
+HISTORY_TRIM = 64  # motion samples kept before the ones older than the latency are dropped
 
 
 class NormalStream:
@@ -66,20 +67,22 @@ class ImuSensor:
 
     def record(self, t: float, angle: float, rate: float) -> None:
         """The segment's true motion at ``t`` (called every millisecond)."""
-        self._history.append((t, angle, rate))
-        horizon = t - self.params.latency_s - 0.01
-        while len(self._history) > 2 and self._history[1][0] <= horizon:
-            self._history.popleft()
+        history = self._history
+        history.append((t, angle, rate))
+        if len(history) > HISTORY_TRIM:  # now and then, not every millisecond
+            horizon = t - self.params.latency_s - 0.01
+            while len(history) > 2 and history[1][0] <= horizon:
+                history.popleft()
 
     def read(self, t: float) -> tuple[float, float]:
         """(pitch, rate) in the sensor frame as it arrives at ``t``: the motion of
         ``t - latency``, with noise."""
         target = t - self.params.latency_s
-        sample = self._history[0]
-        for entry in self._history:
-            if entry[0] > target:
+        sample = self._history[0]  # older than anything kept: the oldest
+        for entry in reversed(self._history):  # the newest motion no later than the target
+            if entry[0] <= target:
+                sample = entry
                 break
-            sample = entry
         _, angle, rate = sample
         p = self.params
         pitch = self.sign * angle + self.offset + p.angle_noise_deg * self.noise()

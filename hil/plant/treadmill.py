@@ -50,6 +50,7 @@ class Treadmill:
         self._slow_target = self.nominal
         self.speed = self.nominal
         self.events: list[tuple[float, str, int]] = []  # (t, kind, stride) when applied
+        self._applied: set[tuple[int, str]] = set()
 
     def _plan(self, rng: np.random.Generator) -> list[Perturbation]:
         last = self.gait_cycles - 2
@@ -83,8 +84,9 @@ class Treadmill:
             if (
                 p.stride == left_stride
                 and left_fraction >= STEP_ONSET_PHASE
-                and not any(e[2] == p.stride and e[1] == p.kind for e in self.events)
+                and (p.stride, p.kind) not in self._applied
             ):
+                self._applied.add((p.stride, p.kind))
                 self.events.append((t, p.kind, p.stride))
                 if p.kind in ("forward", "backward"):
                     self._active = (p, t)
