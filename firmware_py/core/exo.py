@@ -30,6 +30,8 @@ class ExoController:
     def step(self, t: float, feedback: dict[str, DriveFeedback]) -> dict[str, LegCommand]:
         """One control period for both legs; a fault on one stops the other in the same period."""
         commands = {side: leg.step(t, feedback[side]) for side, leg in self.legs.items()}
+        if all(leg.fault is None for leg in self.legs.values()):
+            return commands
         fault = self.fault
         if fault is not None and any(leg.mode is not Mode.FAULT for leg in self.legs.values()):
             self.trip(str(fault), t, source="exoskeleton")

@@ -79,6 +79,7 @@ class LegController:
 
     def __init__(self, params: ControllerParams, name: str = "leg") -> None:
         self.params = params
+        self._sup = params.supervisor
         self.name = name
         self.tracker = GaitTracker(params.profile, params.events)
         self.stance = StanceForceController(params.stance)
@@ -293,7 +294,3 @@ class LegController:
             self.df_predictor.angle,
         )
         return LegCommand(cmd.velocity, True, self.mode, True, f_des, cmd.feedback, cmd.feedforward)
-
-    @property
-    def _sup(self):
-        return self.params.supervisor

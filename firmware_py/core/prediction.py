@@ -30,6 +30,7 @@ class AnglePredictor:
         if not 0.0 < correction_gain <= 1.0:
             raise ValueError("the correction gain must be in (0, 1]")
         self.sample_period_s = sample_period_s
+        self._two_periods = 2.0 * sample_period_s
         self.lead_s = lead_s
         self.correction_gain = correction_gain
         self.angle = 0.0  # integrated prediction, deg
@@ -69,10 +70,11 @@ class AnglePredictor:
         """The angle at control time ``t`` (never runs more than two IMU periods ahead)."""
         dt = t - self._t
         self._t = t
-        if 0.0 < dt <= 2.0 * self.sample_period_s:
-            _, rate = self._predict(
-                min(t, self._sample[0] + self.lead_s + 2.0 * self.sample_period_s)
-            )
-            self.rate = rate + self._correction
+        if 0.0 < dt <= self._two_periods:
+            # _predict's rate at min(t, the sample's time + lead + two periods), inlined: this
+            # runs four times a millisecond
+            t_s, _, rate, accel = self._sample
+            h = min(t, t_s + self.lead_s + self._two_periods) - t_s
+            self.rate = rate + accel * h + self._correction
             self.angle += self.rate * dt
         return self.angle

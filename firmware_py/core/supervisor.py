@@ -25,8 +25,9 @@ class Mode(enum.Enum):
     FAULT = "fault"  # zero speed, drive disabled: the cable goes slack
 
 
-#: Modes in which the drive is held enabled.
-ENABLED_MODES = frozenset({Mode.PRETENSION, Mode.RELEASE, Mode.SILENT, Mode.ASSIST, Mode.SHUTDOWN})
+#: Modes in which the drive is held enabled. A tuple: ``in`` tests identity first, where a set
+#: would call ``Enum.__hash__``, a Python function, every millisecond.
+ENABLED_MODES = (Mode.PRETENSION, Mode.RELEASE, Mode.SILENT, Mode.ASSIST, Mode.SHUTDOWN)
 
 
 @dataclass(frozen=True, slots=True)
