@@ -95,16 +95,16 @@ class HilNodeSet(can.Listener):
             return
         self.frames += 1
         cob = msg.arbitration_id
-        data = bytes(msg.data)
         if cob == plan.SYNC_COB_ID:
             self.on_sync()
         elif cob == plan.NMT_COB_ID or SDO_REQUEST_BASE < cob <= SDO_REQUEST_BASE + 0x7F:
+            data = bytes(msg.data)
             self.network.notify(cob, data, msg.timestamp)
             if cob == plan.NMT_COB_ID and data[:2] == b"\x02\x00":
                 self.stop_requested = True
         else:
             for n in self._route(cob):
-                n.on_frame(cob, data)
+                n.on_frame(cob, msg.data)  # a node copies what it keeps
 
     def _forget_routes(self) -> None:
         self._routes = None

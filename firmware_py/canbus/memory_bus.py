@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import can
@@ -46,6 +47,22 @@ class MemoryWire:
         self.frames = 0  # frames carried so far
         self._in_flight: deque[tuple[MemoryBus, can.Message]] = deque()
         self._delivering = False
+        # (bus, how it takes a frame): for a bus without listeners or filters its queue's own
+        # append, so a frame costs no Python call per receiver
+        self._sinks: list[tuple[MemoryBus, Callable[[can.Message], None]]] = []
+
+    def connect(self, bus: MemoryBus) -> None:
+        self.buses.append(bus)
+        self.rewire()
+
+    def disconnect(self, bus: MemoryBus) -> None:
+        if bus in self.buses:
+            self.buses.remove(bus)
+        self.rewire()
+
+    def rewire(self) -> None:
+        """Recompute how each bus takes frames (a listener or a filter was added)."""
+        self._sinks = [(bus, bus._sink()) for bus in self.buses]
 
     def transmit(self, sender: MemoryBus, msg: can.Message) -> None:
         msg.timestamp = time.time()
@@ -59,9 +76,9 @@ class MemoryWire:
             while in_flight:
                 source, frame = in_flight.popleft()
                 self.frames += 1
-                for bus in self.buses:
+                for bus, sink in self._sinks:
                     if bus is not source or bus.receive_own_messages:
-                        bus._deliver(frame)
+                        sink(frame)
         finally:
             self._delivering = False
 
@@ -100,12 +117,23 @@ class MemoryBus(can.BusABC):
         self.failures: list[tuple[can.Listener, BaseException]] = []
         self._queue: deque[can.Message] = deque()
         super().__init__(channel=self.wire.name, can_filters=can_filters, **kwargs)
-        self.wire.buses.append(self)
+        self.wire.connect(self)
 
     # -- delivery -------------------------------------------------------------------------------
     def add_listener(self, listener: can.Listener) -> None:
         """Hand every frame to ``listener`` as it is delivered (instead of queueing it)."""
         self.listeners.append(listener)
+        self.wire.rewire()
+
+    def set_filters(self, filters: can.typechecking.CanFilters | None = None) -> None:
+        super().set_filters(filters)
+        if hasattr(self, "wire"):  # BusABC.__init__ sets the first filters before the wire
+            self.wire.rewire()
+
+    def _sink(self) -> Callable[[can.Message], None]:
+        if self._filters is None and not self.listeners:
+            return self._queue.append
+        return self._deliver
 
     def _deliver(self, msg: can.Message) -> None:
         if self._filters is not None and not self._matches_filters(msg):
@@ -127,6 +155,7 @@ class MemoryBus(can.BusABC):
             self.listeners.remove(listener)
             self.failures.append((listener, exc))
             listener.on_error(exc)
+        self.wire.rewire()
 
     # -- python-can ------------------------------------------------------------------------------
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
@@ -155,8 +184,7 @@ class MemoryBus(can.BusABC):
         return -1  # nothing to select on
 
     def shutdown(self) -> None:
-        if self in self.wire.buses:
-            self.wire.buses.remove(self)
+        self.wire.disconnect(self)
         self._queue.clear()
         super().shutdown()
 

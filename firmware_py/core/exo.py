@@ -30,7 +30,8 @@ class ExoController:
     def step(self, t: float, feedback: dict[str, DriveFeedback]) -> dict[str, LegCommand]:
         """One control period for both legs; a fault on one stops the other in the same period."""
         commands = {side: leg.step(t, feedback[side]) for side, leg in self.legs.items()}
-        if all(leg.fault is None for leg in self.legs.values()):
+        left, right = self.legs["left"], self.legs["right"]
+        if left.fault is None and right.fault is None:
             return commands
         fault = self.fault
         if fault is not None and any(leg.mode is not Mode.FAULT for leg in self.legs.values()):
@@ -54,4 +55,5 @@ class ExoController:
 
     @property
     def done(self) -> bool:
-        return all(leg.mode in (Mode.DONE, Mode.FAULT) for leg in self.legs.values())
+        ended = (Mode.DONE, Mode.FAULT)
+        return self.legs["left"].mode in ended and self.legs["right"].mode in ended

@@ -31,8 +31,9 @@ from hil.nodes.base import ERROR_REGISTER_GENERIC, EmulatedNode
 
 I32 = struct.Struct("<i")
 U32 = struct.Struct("<I")
-POWERED = frozenset(s for s in State if cia402.drive_is_powered(s))
-STOPPING = frozenset({State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE})
+# tuples, not sets: ``in`` tests identity first, a set would hash the Enum in Python
+POWERED = tuple(s for s in State if cia402.drive_is_powered(s))
+STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 EMCY_OVERCURRENT = 0x2310
 EMCY_HEARTBEAT_FAULT = 0x8130
 ERROR_REGISTER_CURRENT = 0x02
