@@ -1,15 +1,19 @@
-"""Emulated nodes in a thread on python-can's virtual bus, for the CANopen tests."""
+"""Emulated nodes on the in-memory bus, for the CANopen tests: one thread, no waiting.
+
+The node set takes each frame as it is sent (``firmware_py.canbus.memory_bus``), so a test's
+SDO request is answered, and a SYNC processed, before ``send`` returns.
+"""
 
 from __future__ import annotations
 
 import itertools
-import threading
 import time
 from contextlib import contextmanager
 
 import can
 import canopen
 
+from firmware_py.canbus.memory_bus import MemoryBus, release_wire
 from hil.bus_node_set import HilNodeSet
 from hil.rig import Rig, RigConfig
 
@@ -25,34 +29,33 @@ def standing_rig(strides: int = 4, stand_s: float = 5.0) -> Rig:
 
 
 @contextmanager
-def hil_on_virtual(channel: str, rig: Rig | None = None, drive_od=None, prepare=None):
-    """The HIL node set serving ``channel`` from a thread until the block ends."""
-    bus = can.Bus(interface="virtual", channel=channel)
+def hil_on_memory_bus(channel: str, rig: Rig | None = None, drive_od=None, prepare=None):
+    """The HIL node set on ``channel``, powered on, until the block ends."""
+    bus = MemoryBus(channel)
     nodes = HilNodeSet(bus, rig or standing_rig(), drive_od)
     if prepare is not None:
         prepare(nodes)
-    stop = threading.Event()
+    bus.add_listener(nodes)
     nodes.attach()
-    thread = threading.Thread(target=nodes.run, args=(stop.is_set,), daemon=True)
-    thread.start()
     try:
         yield nodes
     finally:
-        stop.set()
-        thread.join(timeout=5)
         bus.shutdown()
+        release_wire(channel)
+    if bus.failures:
+        raise bus.failures[0][1]
 
 
 @contextmanager
 def client_network(channel: str):
-    """A canopen network with its notifier, as a test's master side."""
-    bus = can.Bus(interface="virtual", channel=channel)
+    """A canopen network whose listeners take the frames as they come, as a test's master."""
+    bus = MemoryBus(channel)
     network = canopen.Network(bus)
-    notifier = can.Notifier(bus, network.listeners, 0.05)
+    for listener in network.listeners:
+        bus.add_listener(listener)
     try:
         yield network, bus
     finally:
-        notifier.stop()
         bus.shutdown()
 
 
@@ -70,12 +73,10 @@ class FrameCollector(can.Listener):
 @contextmanager
 def collecting(channel: str):
     """Every frame on ``channel`` from now until the block ends, seen by a bus of its own."""
-    bus = can.Bus(interface="virtual", channel=channel)
+    bus = MemoryBus(channel)
     collector = FrameCollector()
-    notifier = can.Notifier(bus, [collector], 0.05)
+    bus.add_listener(collector)
     try:
         yield collector
     finally:
-        time.sleep(0.05)
-        notifier.stop()
         bus.shutdown()

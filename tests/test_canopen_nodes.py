@@ -3,8 +3,8 @@
 import dataclasses
 import itertools
 import struct
-import time
 
+import can
 import canopen
 import pytest
 from canopen.objectdictionary import ObjectDictionary
@@ -13,31 +13,24 @@ from canopen.sdo.exceptions import SdoAbortedError
 from firmware_py.canbus import plan
 from firmware_py.canbus.cia402 import Command, State
 from firmware_py.master.boot import BootError, NetworkBoot
-from tests.bus_support import client_network, collecting, hil_on_virtual, new_channel
+from tests.bus_support import client_network, collecting, hil_on_memory_bus, new_channel
 
 
 def _sync(bus, n=1, nodes=None):
-    """Send ``n`` SYNCs; with ``nodes``, wait until the emulators have processed them."""
-    import can
-
-    target = None if nodes is None else nodes.sync_count + n
+    """Send ``n`` SYNCs (the emulators process each as it is sent)."""
+    start = None if nodes is None else nodes.sync_count
     for _ in range(n):
         bus.send(can.Message(arbitration_id=0x080, data=b"", is_extended_id=False))
-    deadline = time.monotonic() + 10.0
-    while target is not None and nodes.sync_count < target and time.monotonic() < deadline:
-        time.sleep(0.005)
-    time.sleep(0.02)
+    assert nodes is None or nodes.sync_count == start + n
 
 
 @pytest.fixture
 def booted():
     channel = new_channel()
-    with hil_on_virtual(channel) as nodes, client_network(channel) as (network, bus):
+    with hil_on_memory_bus(channel) as nodes, client_network(channel) as (network, bus):
         boot = NetworkBoot(network)
         boot.run()
-        deadline = time.monotonic() + 5.0  # the NMT start is on its way to the emulator thread
-        while any(n.nmt_state != 5 for n in nodes.nodes) and time.monotonic() < deadline:
-            time.sleep(0.005)
+        assert all(n.nmt_state == 5 for n in nodes.nodes)  # NMT start came with its frame
         yield nodes, channel, bus, boot
 
 
@@ -67,7 +60,7 @@ def test_identity_mismatch_names_the_node():
 
     expected = r"drive_left \(node 10\) is vendor 0x0000009A product 0x00012345"
     with (
-        hil_on_virtual(channel, prepare=wrong_product),
+        hil_on_memory_bus(channel, prepare=wrong_product),
         client_network(channel) as (net, _),
         pytest.raises(BootError, match=expected),
     ):
@@ -81,7 +74,7 @@ def test_missing_node_names_the_node():
         nodes.nodes.remove(nodes.loadcell)
 
     with (
-        hil_on_virtual(channel, prepare=unplug_load_cell),
+        hil_on_memory_bus(channel, prepare=unplug_load_cell),
         client_network(channel) as (net, _),
         pytest.raises(BootError, match=r"no boot-up .* from loadcell \(node 30\)"),
     ):
@@ -90,7 +83,7 @@ def test_missing_node_names_the_node():
 
 def test_sdo_abort_codes():
     channel = new_channel()
-    with hil_on_virtual(channel), client_network(channel) as (network, _):
+    with hil_on_memory_bus(channel), client_network(channel) as (network, _):
         node = canopen.RemoteNode(10, ObjectDictionary())
         network.add_node(node)
         cases = [
@@ -174,8 +167,6 @@ def test_drive_faults_when_the_master_heartbeat_stops(booted):
 
 def test_rpdo_applies_on_the_next_sync(booted):
     nodes, _channel, bus, _boot = booted
-    import can
-
     from firmware_py.canbus.codec import CODECS
 
     bus.send(
@@ -185,7 +176,6 @@ def test_rpdo_applies_on_the_next_sync(booted):
             is_extended_id=False,
         )
     )
-    time.sleep(0.05)
     left, right = nodes.drives["left"], nodes.drives["right"]
     assert struct.unpack("<i", left.raw(0x60FF, 0))[0] == 0  # not before the SYNC
     _sync(bus, 1, nodes)
@@ -195,8 +185,6 @@ def test_rpdo_applies_on_the_next_sync(booted):
 
 def test_short_rpdo_is_an_emcy(booted):
     nodes, channel, bus, _boot = booted
-    import can
-
     with collecting(channel) as collector:
         bus.send(can.Message(arbitration_id=0x181, data=b"\x01\x02", is_extended_id=False))
         _sync(bus, 1, nodes)

@@ -2,25 +2,25 @@
 
 import struct
 
-import can
 import numpy as np
 import pytest
 
 from firmware_py.canbus import plan
 from firmware_py.canbus.cia402 import State
+from firmware_py.canbus.memory_bus import MemoryBus
 from firmware_py.core.exo import ExoController
 from firmware_py.core.supervisor import Mode
 from firmware_py.master import runtime
 from firmware_py.master.app import boot_network
 from firmware_py.master.runtime import ControllerMaster
 from hil.gait_data import shared_gait_dir
-from tests.bus_support import hil_on_virtual, new_channel, standing_rig
+from tests.bus_support import hil_on_memory_bus, new_channel, standing_rig
 
 VENDOR_DCF = shared_gait_dir().parent / "eds" / "elmo_gold.dcf"
 
 
 def _master(channel):
-    bus = can.Bus(interface="virtual", channel=channel)
+    bus = MemoryBus(channel)
     boot_network(bus, log=lambda _: None)
     return ControllerMaster(bus, ExoController(), plan.DriveScaling()), bus
 
@@ -37,7 +37,7 @@ def _run(master, until=None, hook=None):
 def test_lock_step_run_walks_and_shuts_down():
     channel = new_channel()
     rig = standing_rig(strides=8)
-    with hil_on_virtual(channel, rig) as nodes:
+    with hil_on_memory_bus(channel, rig) as nodes:
         master, bus = _master(channel)
         try:
             _run(master, until=rig.end_s)
@@ -64,7 +64,7 @@ def test_lock_step_run_walks_and_shuts_down():
 
 def test_drive_fault_trips_both_legs():
     channel = new_channel()
-    with hil_on_virtual(channel) as nodes:
+    with hil_on_memory_bus(channel) as nodes:
         master, bus = _master(channel)
 
         def inject(m):
@@ -84,7 +84,7 @@ def test_drive_fault_trips_both_legs():
 
 def test_heartbeat_loss_names_the_node():
     channel = new_channel()
-    with hil_on_virtual(channel) as nodes:
+    with hil_on_memory_bus(channel) as nodes:
         master, bus = _master(channel)
 
         def silence(m):
@@ -102,7 +102,7 @@ def test_heartbeat_loss_names_the_node():
 def test_missing_pdo_beyond_its_deadline(monkeypatch):
     monkeypatch.setattr(runtime, "LOCKSTEP_DEADLINE_S", 0.3)
     channel = new_channel()
-    with hil_on_virtual(channel) as nodes:
+    with hil_on_memory_bus(channel) as nodes:
         master, bus = _master(channel)
 
         def unplug(m):
@@ -122,7 +122,7 @@ def test_master_with_drives_on_the_vendor_dictionary():
     if not VENDOR_DCF.exists():
         pytest.skip(f"Elmo's dictionary not found at {VENDOR_DCF} (../shared is absent)")
     channel = new_channel()
-    with hil_on_virtual(channel, drive_od=VENDOR_DCF) as nodes:
+    with hil_on_memory_bus(channel, drive_od=VENDOR_DCF) as nodes:
         master, bus = _master(channel)
         try:
             _run(master, until=3.0)
@@ -141,8 +141,8 @@ def test_real_time_run_reads_its_feedback():
     """SYNC on the wall clock: the cycle computes on this SYNC's TPDOs when they come in time,
     on the latest ones otherwise, and never on a missing frame (pretension needs the force)."""
     channel = new_channel()
-    with hil_on_virtual(channel, standing_rig(strides=2)):
-        bus = can.Bus(interface="virtual", channel=channel)
+    with hil_on_memory_bus(channel, standing_rig(strides=2)):
+        bus = MemoryBus(channel)
         boot_network(bus, log=lambda _: None)
         master = ControllerMaster(bus, ExoController(), plan.DriveScaling(), realtime=True)
         modes = {}

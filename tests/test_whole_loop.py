@@ -1,6 +1,6 @@
-"""The whole loop against issue 4's bar: the controller core on the emulated rig, all four
-activities, with the bus's timing and PDO units (``hil.direct_loop``; the same loop over
-CANopen is ``tests/test_master_run.py`` and ``exo run``)."""
+"""The whole loop against issue 4's bar: the controller's master and the emulated nodes over
+CANopen on the in-process engine (``hil.engine``, what ``exo run --can virtual`` runs), all
+four activities."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
-from hil.direct_loop import run_direct
-from hil.rig import RigConfig
+from hil.engine import simulate
+from hil.options import RunOptions
 
 # Session 1 of the paper: tracking RMSE, percent of the peak desired force (15 % BW).
 PAPER_RMSE = {"LW": 2.80, "LR": 7.87, "RA": 4.00, "RD": 5.27}
@@ -32,13 +32,13 @@ PARAMS = load_config(packaged_config(EMULATED_RIG_CONFIG))
 @pytest.fixture(scope="module", params=list(PAPER_RMSE))
 def run(request):
     activity = request.param
-    config = RigConfig(activity=activity, speed=SPEED[activity], gait_cycles=24, seed=3)
-    return activity, run_direct(config, PARAMS)
+    opts = RunOptions(activity=activity, speed=SPEED[activity], gait_cycles=24, seed=3)
+    return activity, simulate(opts, PARAMS)
 
 
 def test_tracking_beats_the_papers_session_1(run):
     activity, result = run
-    assert result.exo.fault is None
+    assert result.fault is None
     for side in ("left", "right"):
         strides = [s for s in result.strides(side) if s["assisted"]]
         assert len(strides) >= 15, f"{activity} {side}: {len(strides)} assisted strides"
@@ -69,11 +69,11 @@ def test_table_s1_feedback_gain_tracks_worse_on_the_rig():
     literal = dataclasses.replace(
         PARAMS, stance=dataclasses.replace(PARAMS.stance, admittance_b=15.7)
     )
-    config = RigConfig(activity="LW", speed=1.33, gait_cycles=14, seed=3)
+    opts = RunOptions(activity="LW", speed=1.33, gait_cycles=14, seed=3)
     rmse = {}
     for label, params in (("table_s1", literal), ("rig", PARAMS)):
-        result = run_direct(config, params)
-        assert result.exo.fault is None
+        result = simulate(opts, params)
+        assert result.fault is None
         strides = [s for s in result.strides("left") if s["assisted"]]
         rmse[label] = statistics.fmean(s["rmse_percent"] for s in strides)
     assert rmse["rig"] < 0.7 * rmse["table_s1"], rmse
@@ -85,9 +85,9 @@ def test_slow_speed_changes_keep_every_stance_and_a_steady_profile(activity):
     at a true toe-off (slow descent's foot slap ends no stance early) and mu follows the gait
     without jumps (the assistance's ankle yield does not move the maximum dorsiflexion onto the
     loading-response bump)."""
-    config = RigConfig(activity=activity, speed=1.33, gait_cycles=30, perturb="slow", seed=0)
-    result = run_direct(config, PARAMS)
-    assert result.exo.fault is None
+    opts = RunOptions(activity=activity, speed=1.33, gait_cycles=30, perturb="slow", seed=0)
+    result = simulate(opts, PARAMS)
+    assert result.fault is None
     assert any(kind == "slow_down" for _, kind, _ in result.rig.treadmill.events)
     toe_offs = result.truth["left_foot_offs"]
     strides = result.exo.legs["left"].tracker.strides

@@ -4,13 +4,15 @@
     python tools/tune_force_feedback.py --measure       # and RMSE per activity, in-process
     python tools/tune_force_feedback.py --measure --b 15.7 0.2 0.12 --seeds 3
     python tools/tune_force_feedback.py --measure --b 0.12 --correction 1 0.6 0.4
+    python tools/tune_force_feedback.py --measure --seeds 4 --jobs 2
 
 The first table solves the force loop (``firmware_py.core.stance.admittance_for_phase_margin``)
 with the rig's cable stiffness and drive bandwidth. ``--measure`` runs the whole loop for each
-B on each activity (``hil.direct_loop``: the rig and the controller core with the bus's timing
-and PDO units, no CANopen) and prints the mean tracking RMSE of the assisted strides of both
-legs, percent of the peak desired force, beside the paper's session 1; ``--correction`` does the
-same for the IMU angle correction gain (``imu_angle_correction``) at each B.
+B on each activity (``hil.engine``: the controller's master and the emulated nodes over CANopen
+in one process, as ``exo run --can virtual``; ``--jobs`` runs at once, default one per CPU)
+and prints the mean tracking RMSE of the assisted strides of both legs, percent of the peak
+desired force, beside the paper's session 1; ``--correction`` does the same for the IMU angle
+correction gain (``imu_angle_correction``) at each B.
 """
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ import time
 from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
 from firmware_py.core.stance import admittance_for_phase_margin
 from firmware_py.params import ControllerParams
-from hil.direct_loop import run_direct
+from hil.options import RunOptions
 from hil.plant.motor import MotorParams
-from hil.rig import SIDES, RigConfig
+from hil.rig import SIDES
+from hil.sweep import Job, run_jobs
 
 LOOP_DELAY_S = 0.0015  # one control period from a force sample to the command, and the hold
 ACTIVITIES = {"LW": 1.33, "LR": 2.2, "RA": 1.33, "RD": 1.33}
@@ -53,6 +56,7 @@ def measure(
     corrections: list[float] | None,
     cycles: int,
     seeds: int,
+    workers: int | None,
 ) -> None:
     print(f"tracking RMSE, % of the peak desired force ({cycles} gait cycles, {seeds} seed(s))")
     header = " ".join(f"{a:>7s}" for a in ACTIVITIES)
@@ -62,19 +66,24 @@ def measure(
         for correction in corrections or [base.imu_angle_correction]:
             stance = dataclasses.replace(base.stance, admittance_b=b)
             params = dataclasses.replace(base, stance=stance, imu_angle_correction=correction)
-            _row(params, cycles, seeds)
+            _row(params, cycles, seeds, workers)
 
 
-def _row(params: ControllerParams, cycles: int, seeds: int) -> None:
+def _row(params: ControllerParams, cycles: int, seeds: int, workers: int | None) -> None:
     """One line of the table: the mean RMSE of each activity over seeds and legs."""
     start = time.perf_counter()
+    jobs = [
+        Job(RunOptions(activity=activity, speed=speed, gait_cycles=cycles, seed=seed), params)
+        for activity, speed in ACTIVITIES.items()
+        for seed in range(seeds)
+    ]
+    results = iter(run_jobs(jobs, workers))
     row = []
-    for activity, speed in ACTIVITIES.items():
+    for _ in ACTIVITIES:
         values = []
-        for seed in range(seeds):
-            config = RigConfig(activity=activity, speed=speed, gait_cycles=cycles, seed=seed)
-            run = run_direct(config, params)
-            values += [run.summary(side)["mean"].get("rmse_percent", math.nan) for side in SIDES]
+        for _ in range(seeds):
+            result = next(results)
+            values += [result[side]["mean"].get("rmse_percent", math.nan) for side in SIDES]
         row.append(statistics.fmean(values))
     cells = " ".join(f"{v:7.2f}" for v in row)
     b, correction = params.stance.admittance_b, params.imu_angle_correction
@@ -90,15 +99,18 @@ def main() -> int:
     parser.add_argument("--correction", type=float, nargs="+", metavar="GAIN")
     parser.add_argument("--cycles", type=int, default=30)
     parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--jobs", type=int, metavar="N", help="runs at once (default: CPUs)")
     args = parser.parse_args()
     if any(b <= 0 for b in args.b) or args.cycles < 8 or args.seeds < 1:
         parser.error("B must be positive, --cycles at least 8, --seeds at least 1")
+    if args.jobs is not None and args.jobs < 1:
+        parser.error("--jobs must be at least 1")
     if args.correction and any(not 0 < g <= 1 for g in args.correction):
         parser.error("--correction gains must be in (0, 1]")
     base = load_config(packaged_config(EMULATED_RIG_CONFIG))
     derivation(base.stance.k_all, MotorParams().velocity_bandwidth_hz)
     if args.measure:
-        measure(base, args.b, args.correction, args.cycles, args.seeds)
+        measure(base, args.b, args.correction, args.cycles, args.seeds, args.jobs)
     return 0
 
 

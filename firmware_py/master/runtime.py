@@ -39,7 +39,8 @@ from firmware_py.core.zeroing import StandingZeroing
 from firmware_py.master.trace import CycleTrace
 
 MODE_CODES = {m: i for i, m in enumerate(Mode)}
-HEARTBEAT_TIMEOUT_S = 3 * plan.HEARTBEAT_MS / 1000.0
+# three heartbeat periods, in SYNCs (integers: float seconds drift by a period now and then)
+HEARTBEAT_TIMEOUT_SYNCS = 3 * plan.HEARTBEAT_MS * plan.CONTROL_RATE_HZ // 1000
 LOCKSTEP_DEADLINE_S = 2.0  # wall clock allowed for a cycle's TPDOs in lock-step
 REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 ms) is a fault
 # Real time: how long after its SYNC the cycle waits for that SYNC's TPDOs before it computes
@@ -96,7 +97,7 @@ class ControllerMaster:
         self.zeroing = StandingZeroing(dict(plan.IMU_MOUNTING_SIGN))
         self._feedback_raw: dict[int, bytes] = {}
         self._last_seen: dict[int, int] = {}
-        self._heartbeat_t: dict[int, float] = {}
+        self._heartbeat_seen: dict[int, int] = {}  # node id -> the SYNC count it was seen at
         self._controlword = {s: int(Command.ENABLE_OPERATION) for s in SIDES}
         # each drive's last position (mm), the SYNC it answered, and the speed derived from it
         self._position: dict[str, tuple[float, int] | None] = {s: None for s in SIDES}
@@ -117,7 +118,7 @@ class ControllerMaster:
         }
         self._cmd_cob = plan.PDO_BY_NAME["DRIVE_CMD"].cob_id
         self._state_of_status: dict[int, State] = {}  # decode_statusword, memoised
-        self._next_heartbeat_check = 0.0  # no heartbeat can be overdue before this time
+        self._next_heartbeat_check = 0  # no heartbeat can be overdue before this SYNC
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
         )
@@ -148,7 +149,7 @@ class ControllerMaster:
             self.trip(f"{_label(node_id)} rebooted (boot-up frame during operation)")
         elif data and data[0] != 5:
             self.trip(f"{_label(node_id)} left Operational (NMT state {data[0]})")
-        self._heartbeat_t[node_id] = self.t  # a later deadline: the next check may be early
+        self._heartbeat_seen[node_id] = self.sync_count  # later deadline: checking early is safe
 
     def _on_emcy(self, node_id: int, data: bytes) -> None:
         if len(data) < 8:
@@ -276,7 +277,7 @@ class ControllerMaster:
     def _supervise(self) -> None:
         if self.fault_reason is not None:
             return
-        if self.t >= self._next_heartbeat_check and self._heartbeats_lost():
+        if self.sync_count >= self._next_heartbeat_check and self._heartbeats_lost():
             return
         if self.realtime:
             for cob in self._required:
@@ -306,13 +307,15 @@ class ControllerMaster:
         """Trip on a node silent beyond the timeout; else set when the next one can be due."""
         seen_times = []
         for n in plan.SLAVES:
-            seen = self._heartbeat_t.setdefault(n.node_id, self.t)
-            if self.t - seen > HEARTBEAT_TIMEOUT_S:
-                self.trip(f"{_label(n.node_id)} heartbeat lost for {1000 * (self.t - seen):.0f} ms")
+            seen = self._heartbeat_seen.setdefault(n.node_id, self.sync_count)
+            silent = self.sync_count - seen
+            if silent > HEARTBEAT_TIMEOUT_SYNCS:
+                lost_ms = 1000 * silent * self.dt
+                self.trip(f"{_label(n.node_id)} heartbeat lost for {lost_ms:.0f} ms")
                 return True
             seen_times.append(seen)
         # a heartbeat received meanwhile only moves a deadline later: checking early is safe
-        self._next_heartbeat_check = min(seen_times) + HEARTBEAT_TIMEOUT_S - 1e-6
+        self._next_heartbeat_check = min(seen_times) + HEARTBEAT_TIMEOUT_SYNCS + 1
         return False
 
     def _feedback(self) -> dict[str, DriveFeedback]:

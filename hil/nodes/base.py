@@ -113,13 +113,13 @@ class EmulatedNode:
         self.network: canopen.Network | None = None
         self.on_config_change = lambda: None  # set by the node set: its frame routes are stale
         self.t = 0.0
-        self._next_heartbeat = 0.0
+        self._next_heartbeat_ms = 0
         self._next_clock_check = -1.0  # no heartbeat is due before this time
         self._rpdos: dict[int, _PdoConfig] | None = None
         self._tpdos: list[_PdoConfig] | None = None
         self._pending: dict[int, bytes] = {}
         self._sync_count = 0
-        self._consumed: dict[int, tuple[int, float]] = {}  # node id -> (time ms, last seen)
+        self._consumed: dict[int, tuple[int, int]] = {}  # node id -> (time ms, last seen, ms)
         self.heartbeat_lost: set[int] = set()
         # Raw values by (index, subindex): LocalNode.get_data walks the dictionary and every
         # read callback, too slow for several reads per node per millisecond.
@@ -147,7 +147,7 @@ class EmulatedNode:
         """Power-on: Initialisation, boot-up message, Pre-operational."""
         self.node.nmt.send_command(0x81)  # reset: state 0, sends the boot-up frame
         self.node.nmt.send_command(0x80)  # -> pre-operational, starts the heartbeat
-        self._next_heartbeat = self.t
+        self._next_heartbeat_ms = self.clock_ms
         self._next_clock_check = -1.0
 
     def _reset(self, application: bool) -> None:
@@ -204,20 +204,28 @@ class EmulatedNode:
                 if every and every <= 240 and count % every == 0:
                     self._send(cfg.cob_id, self._sample_tpdo(cfg))
 
+    @property
+    def clock_ms(self) -> int:
+        """The node's clock in whole milliseconds, the unit of 0x1016 and 0x1017. Counting
+        in float seconds drifts: 0.201 + 0.1 is above 0.301, and every tenth heartbeat of a
+        100 ms producer came a SYNC late."""
+        return round(self.t * 1000.0)
+
     def advance(self, t: float) -> None:
         """Move the node's clock: heartbeat production and consumption."""
         self.t = t
         if t < self._next_clock_check:
             return  # nothing can be due yet (the check is never later than the first due time)
-        period = self.node.nmt.heartbeat_ms / 1000.0
-        if period > 0 and t >= self._next_heartbeat:
+        now = self.clock_ms
+        period = self.node.nmt.heartbeat_ms
+        if period > 0 and now >= self._next_heartbeat_ms:
             self._send(0x700 + self.node.id, bytes([self.nmt_state]))
-            self._next_heartbeat = t + period
-        due = self._next_heartbeat if period > 0 else float("inf")
+            self._next_heartbeat_ms = now + period
+        due = self._next_heartbeat_ms if period > 0 else float("inf")
         for node_id, (time_ms, seen) in self._consumed.items():
             if not time_ms or node_id in self.heartbeat_lost:
                 continue
-            if t - seen > time_ms / 1000.0:
+            if now - seen > time_ms:
                 self.heartbeat_lost.add(node_id)
                 self.emcy(
                     EMCY_HEARTBEAT, ERROR_REGISTER_COMMUNICATION, struct.pack("<B4x", node_id)
@@ -225,8 +233,8 @@ class EmulatedNode:
                 self.on_heartbeat_lost(node_id)
             else:
                 # a heartbeat seen later only moves this deadline on: checking early is safe
-                due = min(due, seen + time_ms / 1000.0 - 1e-9)
-        self._next_clock_check = due
+                due = min(due, seen + time_ms + 1)
+        self._next_clock_check = (due - 0.5) / 1000.0  # when clock_ms first reaches ``due``
 
     def clear_heartbeat_loss(self) -> None:
         """Monitor every consumed heartbeat again (a reset, a fault reset)."""
@@ -336,7 +344,7 @@ class EmulatedNode:
                 raw = self._u32(0x1016, s)
                 node_id, time_ms = (raw >> 16) & 0x7F, raw & 0xFFFF
                 if node_id and time_ms:
-                    self._consumed.setdefault(node_id, (time_ms, self.t))
+                    self._consumed.setdefault(node_id, (time_ms, self.clock_ms))
 
     def _compile_writes(
         self, entries: list[tuple[int, int, int]]
@@ -366,7 +374,7 @@ class EmulatedNode:
     def _heartbeat_seen(self, node_id: int) -> None:
         if node_id in self._consumed:
             time_ms, _ = self._consumed[node_id]
-            self._consumed[node_id] = (time_ms, self.t)
+            self._consumed[node_id] = (time_ms, self.clock_ms)
 
     def _apply_rpdo(self, cfg: _PdoConfig, data: bytes) -> None:
         if len(data) < cfg.length:
