@@ -43,6 +43,7 @@ _positive_float = _ranged(float, 1e-9, 1e9, "must be a positive number")
 _fraction = _ranged(float, 1e-9, 0.4, "assistance from above 0 to 0.4 of body weight")
 _count = _ranged(int, 1, 10**9, "must be a whole number, at least 1")
 _slope = _ranged(float, -15.0, 15.0, "slopes from -15 to 15 deg")
+_stand = _ranged(float, 1.0, 60.0, "standing time from 1 to 60 s")
 _bitrate = _ranged(int, 1, 1_000_000, "classic CAN runs at most 1 Mbit/s")
 _port = _ranged(int, 0, 65535, "a port number is 0 to 65535")
 
@@ -118,6 +119,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         vendor_dcf=args.drive_od,
         perturb=args.perturb,
         slope_deg=args.slope,
+        stand_s=args.stand,
         viz=args.viz,
         rrd=args.rrd,
         config=config,
@@ -140,6 +142,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
         seed=args.seed,
         perturb=args.perturb,
         slope_deg=args.slope,
+        stand_s=args.stand,
     )
 
     def ready() -> None:
@@ -286,6 +289,13 @@ def _add_walk(p: argparse.ArgumentParser) -> None:
         type=_slope,
         metavar="DEG",
         help="treadmill incline (default: RA +10, RD -10, else 0)",
+    )
+    p.add_argument(
+        "--stand",
+        type=_stand,
+        default=5.0,
+        metavar="S",
+        help="standing still before the first step: calibration and pretension (default 5)",
     )
     p.add_argument("--realtime", action="store_true", help="SYNC on the wall clock at 1 kHz")
     p.add_argument(

@@ -29,6 +29,7 @@ class RunOptions:
     rrd: bool = False  # run.rrd from the bus log after the run
     slope_deg: float | None = None  # None: the activity's own (RA +10, RD -10 deg)
     config: Path | None = None  # controller TOML; None: the emulated rig's (EMULATED_RIG_CONFIG)
+    stand_s: float = 5.0  # standing still before the first step (calibration, pretension)
 
 
 def controller_config(opts: RunOptions) -> Path:
@@ -54,6 +55,7 @@ def rig_config(opts: RunOptions) -> RigConfig:
         subject=SUBJECTS[opts.subject],
         seed=opts.seed,
         perturb=opts.perturb,
+        stand_s=opts.stand_s,
     )
 
 

@@ -61,6 +61,8 @@ def hil_args(opts: RunOptions) -> list[str]:
         str(opts.seed),
         "--perturb",
         opts.perturb,
+        "--stand",
+        str(opts.stand_s),
         "--out",
         str(opts.out_dir),
     ]

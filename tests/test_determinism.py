@@ -1,19 +1,25 @@
-"""Lock-step runs are deterministic: the same seed gives the same bus log, byte for byte."""
-
-import pytest
+"""Lock-step runs are deterministic, whatever carries the frames: the same seed gives the same
+bus log, byte for byte, on the in-memory bus, over the hub (the HIL and the controller as two
+processes) and over SocketCAN (``tests/test_socketcan_vm.py``)."""
 
 from hil.run import RunOptions, run_job
 
+SHORT = {"gait_cycles": 1, "stand_s": 1.5}
 
-@pytest.mark.parametrize("transport", ["virtual:det", None])  # None: the hub, two processes
-def test_same_seed_same_bus_log(tmp_path, transport):
-    logs = []
-    for attempt in range(2):
-        out = tmp_path / f"run{attempt}"
-        run_job(RunOptions(gait_cycles=1, out_dir=out, can=transport, seed=7))
-        logs.append((out / "bus.log").read_bytes())
-    assert len(logs[0]) > 100_000
-    assert logs[0] == logs[1]
-    other = tmp_path / "other"
-    run_job(RunOptions(gait_cycles=1, out_dir=other, can=transport, seed=8))
-    assert (other / "bus.log").read_bytes() != logs[0]
+
+def _log(tmp_path, name: str, **options) -> bytes:
+    out = tmp_path / name
+    run_job(RunOptions(out_dir=out, **{**SHORT, **options}))
+    return (out / "bus.log").read_bytes()
+
+
+def test_same_seed_same_bus_log_in_memory(tmp_path):
+    first = _log(tmp_path, "a", can="virtual", seed=7)
+    assert len(first) > 100_000
+    assert _log(tmp_path, "b", can="virtual", seed=7) == first
+    assert _log(tmp_path, "c", can="virtual", seed=8) != first
+
+
+def test_the_hub_carries_the_same_bus_as_the_in_memory_engine(tmp_path):
+    in_memory = _log(tmp_path, "memory", can="virtual", seed=7)
+    assert _log(tmp_path, "hub", can=None, seed=7) == in_memory

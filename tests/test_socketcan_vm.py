@@ -36,31 +36,31 @@ def _vcanvm_ready() -> str | None:
     return None
 
 
-def test_controller_and_hil_on_vcan0(tmp_path, gait_cycles):
+def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycles):
+    """``exo run`` on real SocketCAN: the HIL and the controller as processes on vcan0, a
+    recorder on the bus; the same seed's log equals the in-memory engine's, byte for byte."""
     reason = _vcanvm_ready()
     if reason:
         pytest.skip(reason)
     out = tmp_path / "vm"
     out.mkdir()
+    options = ["--gait-cycles", "1", "--stand", "1.5", "--seed", "7"]
     exo = f"{sys.executable} -m firmware_py.cli"
     repo = Path(__file__).resolve().parents[1]
     script = (
-        f"cd {repo} && "
-        f"({exo} hil --can socketcan:vcan0 --gait-cycles 1 --out {out} > {out}/hil.txt 2>&1 &) "
-        f"&& for i in $(seq 60); do grep -q 'HIL ready' {out}/hil.txt 2>/dev/null && break; "
-        f"sleep 1; done && {exo} controller --can socketcan:vcan0 --duration 0.5 --out {out}"
-        f" > {out}/controller.txt 2>&1; echo $? > {out}/rc; sleep 5"
+        f"cd {repo} && {exo} run --can socketcan:vcan0 {' '.join(options)} --out {out}/run"
+        f" > {out}/run.txt 2>&1; echo $? > {out}/rc"
     )
     env = {**os.environ, "VCANVM_OUT": str(out), "VCANVM_TIMEOUT": "600"}
     vm = subprocess.run(
         ["bash", str(VCANVM / "run"), script], capture_output=True, text=True, timeout=700, env=env
     )
     assert vm.returncode == 0, vm.stderr[-2000:]
-    controller_log = (out / "controller.txt").read_text()
-    assert (out / "rc").read_text().strip() == "0", controller_log
-    assert "NMT start: all nodes operational" in controller_log
-    result = json.loads((out / "controller.json").read_text())
-    assert result["fault"] is None and result["simulated_s"] >= 0.5
+    report = (out / "run.txt").read_text()
+    assert (out / "rc").read_text().strip() == "0", report
+    assert "socketcan:vcan0 (separate processes)" in report
+    result = json.loads((out / "run" / "controller.json").read_text())
+    assert result["fault"] is None
     assert {b["name"] for b in result["boot"]} == {
         "drive_left",
         "drive_right",
@@ -68,4 +68,13 @@ def test_controller_and_hil_on_vcan0(tmp_path, gait_cycles):
         "imu_right",
         "loadcell",
     }
-    assert "HIL done" in (out / "hil.txt").read_text()
+    here = tmp_path / "memory"
+    command = [sys.executable, "-m", "firmware_py.cli", "run", "--can", "virtual", *options]
+    local = subprocess.run(
+        [*command, "--out", str(here)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert local.returncode == 0, local.stderr[-2000:]
+    assert (out / "run" / "bus.log").read_bytes() == (here / "bus.log").read_bytes()

@@ -1,10 +1,11 @@
 """Bus logs: candump files (python-can's format), stamped with simulated time in lock-step.
 
 In lock-step the SYNC is the clock: the n-th SYNC is n milliseconds of simulated time. A log
-stamped with the wall clock would differ from run to run; stamped with the SYNC count and
-written under one channel name, the same seed gives the same log byte for byte on every
-transport (the in-memory bus, the hub, SocketCAN). In real time the frames keep their own
-timestamps and channel.
+stamped with the wall clock would differ from run to run; stamped with the SYNC count, written
+under one channel name and with every frame marked received (``R``: the recorder is a
+bystander that receives every frame; over vcan python-can marks frames from the same host
+``T``), the same seed gives the same log byte for byte on every transport (the in-memory bus,
+the hub, SocketCAN). In real time the frames keep their own timestamps, channel and direction.
 
 ``SimTimeLogWriter`` is python-can's ``CanutilsLogWriter`` with a fast path: a lock-step run
 logs about 7,400 frames per simulated second, and building a stamped ``can.Message`` per frame
@@ -50,10 +51,10 @@ class SimTimeLogWriter(can.CanutilsLogWriter):
         if msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame or msg.is_fd:
             self._write_general(msg)
             return
-        self.write_frame(msg.arbitration_id, msg.data, msg.is_rx)
+        self.write_frame(msg.arbitration_id, msg.data)
 
-    def write_frame(self, cob_id: int, data: bytes | bytearray, is_rx: bool = True) -> None:
-        """One 11-bit data frame, as ``CanutilsLogWriter`` would write it, stamped now."""
+    def write_frame(self, cob_id: int, data: bytes | bytearray) -> None:
+        """One 11-bit data frame, received, as ``CanutilsLogWriter`` writes it, stamped now."""
         if cob_id == plan.SYNC_COB_ID:
             self.syncs += 1
             self._prefix = self._time_prefix()
@@ -61,7 +62,7 @@ class SimTimeLogWriter(can.CanutilsLogWriter):
         if ident is None:
             ident = self._ids[cob_id] = f"{cob_id:03X}#"
         lines = self._lines
-        lines.append(f"{self._prefix}{ident}{data.hex().upper()}{' R' if is_rx else ' T'}\n")
+        lines.append(f"{self._prefix}{ident}{data.hex().upper()} R\n")
         if len(lines) >= BLOCK_LINES:
             self.flush_block()
 
@@ -74,7 +75,7 @@ class SimTimeLogWriter(can.CanutilsLogWriter):
             is_remote_frame=msg.is_remote_frame,
             is_error_frame=msg.is_error_frame,
             is_fd=msg.is_fd,
-            is_rx=msg.is_rx,
+            is_rx=True,
             dlc=msg.dlc,
             data=msg.data,
             channel=self.channel,
