@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -41,12 +40,10 @@ def usable_cpus() -> list[int]:
 
 def summarize(job: Job) -> dict[str, Any]:
     """The default job: run in memory, return the fault and each leg's per-stride figures."""
-    started = time.perf_counter()
     sim = simulate(job.opts, job.params)
     return {
         "fault": sim.fault,
         "simulated_s": sim.run.master.t if sim.run.master else 0.0,
-        "wall_s": time.perf_counter() - started,
         **{side: sim.summary(side) for side in SIDES},
     }
 
