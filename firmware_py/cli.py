@@ -101,6 +101,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from hil.run import RunOptions, format_report, run_job
 
+    from hil.options import usable_cpus
+
+    if args.cpu is not None and args.cpu not in usable_cpus():
+        raise CliError(f"--cpu {args.cpu}: this process may use CPUs {usable_cpus()}")
     out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     config = None
     if args.config:
@@ -120,6 +124,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         perturb=args.perturb,
         slope_deg=args.slope,
         stand_s=args.stand,
+        cpu=args.cpu,
         viz=args.viz,
         rrd=args.rrd,
         config=config,
@@ -331,6 +336,13 @@ def build_parser() -> argparse.ArgumentParser:
         "viewer where there is a display)",
     )
     p.add_argument("--rrd", action="store_true", help="save run.rrd from the bus log after the run")
+    p.add_argument(
+        "--cpu",
+        type=_ranged(int, 0, 4095, "a CPU number"),
+        metavar="N",
+        help="lock-step over processes: the CPU the hub, the HIL and the controller share "
+        "(default: the first this process may use)",
+    )
     p.add_argument(
         "--config",
         metavar="FILE.toml|NAME",

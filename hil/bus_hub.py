@@ -9,6 +9,9 @@ Guarantees, from a single-threaded event loop:
 
 * **one order**: frames are stamped and forwarded in the order the hub reads them, and each
   client's stream is written in that order, so every client sees the same sequence;
+* **one write per chunk**: the frames of one chunk a client's connection delivers (a batching
+  client sends a cycle's frames together: ``firmware_py.canbus.socketcand_batching``) go to
+  each other client in one write, so a lock-step cycle wakes each peer once, not once a frame;
 * **nothing lost on disconnect**: every chunk a client's connection delivers is relayed as it
   is read (an ``asyncio.Protocol``, not a StreamReader, which would drop buffered data on a
   reset), and a client's end of stream (FIN) closes its connection only after all it sent has
@@ -35,10 +38,9 @@ from pathlib import Path
 
 import can
 
-from firmware_py.canbus.recording import bus_logger
+from firmware_py.canbus.recording import LOG_CHANNEL, SimTimeLogWriter, bus_logger
 
 HOST = "127.0.0.1"
-LOG_CHANNEL = "can0"
 RECEIVE_BUFFER_BYTES = 4 << 20
 DEFAULT_PORT = 29536
 
@@ -95,7 +97,7 @@ def _parse_send(body: str) -> tuple[int, bool, bytes]:
         raise ValueError(body)
     can_id = int(parts[1], 16)
     length = int(parts[2], 16)
-    data = bytes(int(b, 16) for b in parts[3 : 3 + length])
+    data = bytes([int(b, 16) for b in parts[3 : 3 + length]])
     if not 0 <= length <= 8 or len(data) != length or can_id > 0x1FFFFFFF:
         raise ValueError(body)
     return can_id, len(parts[1]) > 3, data
@@ -148,28 +150,39 @@ class BusHub:
             self._log = None
 
     def _handle(self, client: _ClientProtocol, buffer: bytes) -> bytes:
-        """Process every complete ``< ... >`` message; return the incomplete rest."""
+        """Process every complete ``< ... >`` message; return the incomplete rest. The frames
+        of the chunk are relayed together, after it is read."""
+        frames: list[tuple[int, bool, bytes]] = []
         while True:
             start = buffer.find(b"<")
             if start < 0:
-                return b""
+                buffer = b""
+                break
             end = buffer.find(b">", start)
             if end < 0:
-                return buffer[start:]
+                buffer = buffer[start:]
+                break
             body = buffer[start + 1 : end].decode("ascii", "replace").strip()
             buffer = buffer[end + 1 :]
-            self._message(client, body)
+            self._message(client, body, frames)
+        if frames:
+            self._relay(client, frames)
+        return buffer
 
-    def _message(self, client: _ClientProtocol, body: str) -> None:
+    def _message(
+        self, client: _ClientProtocol, body: str, frames: list[tuple[int, bool, bytes]]
+    ) -> None:
         if body.startswith("send "):
             try:
-                can_id, extended, data = _parse_send(body)
+                frames.append(_parse_send(body))
             except ValueError:
                 self.stats.malformed += 1
                 client.write(b"< error malformed send >")
-                return
-            self._relay(client, can_id, extended, data)
-        elif body.startswith("open "):
+            return
+        if frames:  # what came before this command goes first
+            self._relay(client, frames)
+            frames.clear()
+        if body.startswith("open "):
             client.write(b"< ok >")
         elif body == "rawmode":
             client.raw = True
@@ -180,17 +193,30 @@ class BusHub:
             self.stats.malformed += 1
             client.write(b"< error unknown command >")
 
-    def _relay(self, sender: _ClientProtocol, can_id: int, extended: bool, data: bytes) -> None:
-        now = time.time()
-        ident = f"{can_id:08X}" if extended else f"{can_id:03X}"
-        line = f"< frame {ident} {now:.6f} {data.hex().upper()} >".encode("ascii")
-        self.stats.frames += 1
-        sender.frames_in += 1
+    def _relay(self, sender: _ClientProtocol, frames: list[tuple[int, bool, bytes]]) -> None:
+        now = time.time()  # one receive time for the chunk: its frames came in together
+        stamp = f"{now:.6f}"
+        lines = []
+        for can_id, extended, data in frames:
+            ident = f"{can_id:08X}" if extended else f"{can_id:03X}"
+            lines.append(f"< frame {ident} {stamp} {data.hex().upper()} >")
+        out = "".join(lines).encode("ascii")
+        self.stats.frames += len(frames)
+        sender.frames_in += len(frames)
         for c in self._clients:
             if c is not sender and c.raw:
-                c.write(line)
+                c.write(out)
         if self._log is not None:
-            self._log.on_message_received(
+            self._write_log(frames, now)
+
+    def _write_log(self, frames: list[tuple[int, bool, bytes]], now: float) -> None:
+        log = self._log
+        assert log is not None
+        for can_id, extended, data in frames:
+            if isinstance(log, SimTimeLogWriter) and not extended:
+                log.write_frame(can_id, data)  # lock-step: no Message needed
+                continue
+            log.on_message_received(
                 can.Message(
                     timestamp=now,
                     arbitration_id=can_id,

@@ -4,6 +4,7 @@ controller's parameters as its process loads them, the emulated rig)."""
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +31,7 @@ class RunOptions:
     slope_deg: float | None = None  # None: the activity's own (RA +10, RD -10 deg)
     config: Path | None = None  # controller TOML; None: the emulated rig's (EMULATED_RIG_CONFIG)
     stand_s: float = 5.0  # standing still before the first step (calibration, pretension)
+    cpu: int | None = None  # lock-step over processes: the CPU they share (None: the first)
 
 
 def controller_config(opts: RunOptions) -> Path:
@@ -61,3 +63,8 @@ def rig_config(opts: RunOptions) -> RigConfig:
 
 def make_rig(opts: RunOptions) -> Rig:
     return Rig(rig_config(opts))
+
+
+def usable_cpus() -> list[int]:
+    """The CPUs this process may run on, in order."""
+    return sorted(os.sched_getaffinity(0))

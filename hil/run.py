@@ -13,16 +13,26 @@ Three ways to put the two programs on one bus:
 Lock-step by default: each SYNC advances simulated time by 1 ms and the controller sends the
 next SYNC as soon as its cycle is done, so a run is deterministic for a seed and as fast as the
 machine allows. ``--realtime``: SYNC on the wall clock at 1 kHz.
+
+**Lock-step over processes shares one CPU.** A lock-step cycle is a relay: the controller
+sends, the hub forwards, the HIL computes and answers, the hub forwards, the controller
+computes; only one of the three ever has work. Spread over CPUs, each hand-over wakes an idle
+CPU, which costs ~70 us here (a cross-process round trip: 145 us; on one CPU, 18 us), four
+times a cycle. On one CPU each hand-over is a plain context switch, and the run is about twice
+as fast (``exo bench``). Real-time runs are left to the scheduler.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import queue
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import can
@@ -30,7 +40,14 @@ import numpy as np
 
 from firmware_py.canbus.recording import bus_logger
 from hil.metrics import format_report, leg_strides, summarize
-from hil.options import RunOptions, controller_config, controller_params, make_rig, rig_config
+from hil.options import (
+    RunOptions,
+    controller_config,
+    controller_params,
+    make_rig,
+    rig_config,
+    usable_cpus,
+)
 from hil.rig import SIDES, Rig
 
 __all__ = [
@@ -215,24 +232,46 @@ def _run_on_socketcan(opts: RunOptions, spec: str, duration: float) -> None:
         bus.shutdown()
 
 
+@contextmanager
+def sharing_one_cpu(cpu: int | None) -> Iterator[None]:
+    """This thread, and the threads and processes it starts, on ``cpu`` (None: unchanged)."""
+    if cpu is None:
+        yield
+        return
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpu})  # inherited by new threads and child processes
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def lockstep_cpu(opts: RunOptions) -> int | None:
+    """The CPU a run's processes share: lock-step over processes only (see the docstring)."""
+    if opts.realtime or (opts.can or "").startswith("virtual"):
+        return None
+    return opts.cpu if opts.cpu is not None else usable_cpus()[0]
+
+
 def run_job(opts: RunOptions) -> dict:
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     rig = make_rig(opts)  # the controller's duration and the report's description
     duration = rig.end_s
     started = time.perf_counter()
-    if opts.can is None:
-        port, thread, holder = _start_hub(opts.out_dir / "bus.log", not opts.realtime)
-        try:
-            _run_processes(opts, f"socketcand:127.0.0.1:{port}", duration)
-        finally:
-            _stop_hub(thread, holder)
-        transport = "the local hub (separate processes)"
-    elif opts.can.startswith("virtual"):
-        _run_in_process(opts, rig, duration)
-        transport = "the in-memory bus (one process, one thread)"
-    else:
-        _run_on_socketcan(opts, opts.can, duration)
-        transport = f"{opts.can} (separate processes)"
+    with sharing_one_cpu(lockstep_cpu(opts)):
+        if opts.can is None:
+            port, thread, holder = _start_hub(opts.out_dir / "bus.log", not opts.realtime)
+            try:
+                _run_processes(opts, f"socketcand:127.0.0.1:{port}", duration)
+            finally:
+                _stop_hub(thread, holder)
+            transport = "the local hub (separate processes)"
+        elif opts.can.startswith("virtual"):
+            _run_in_process(opts, rig, duration)
+            transport = "the in-memory bus (one process, one thread)"
+        else:
+            _run_on_socketcan(opts, opts.can, duration)
+            transport = f"{opts.can} (separate processes)"
     wall = time.perf_counter() - started
     live_listener = opts.viz and not (opts.can or "").startswith("virtual")
     if opts.rrd or (opts.viz and not live_listener):

@@ -13,7 +13,6 @@ bus hub, a Rerun listener) can inherit a held lock.
 from __future__ import annotations
 
 import multiprocessing
-import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -21,7 +20,7 @@ from typing import Any
 
 from firmware_py.params import ControllerParams
 from hil.engine import simulate
-from hil.options import RunOptions
+from hil.options import RunOptions, usable_cpus
 from hil.rig import SIDES
 
 
@@ -31,11 +30,6 @@ class Job:
 
     opts: RunOptions
     params: ControllerParams | None = None
-
-
-def usable_cpus() -> list[int]:
-    """The CPUs this process may run on, in order."""
-    return sorted(os.sched_getaffinity(0))
 
 
 def summarize(job: Job) -> dict[str, Any]:

@@ -78,13 +78,13 @@ def test_drive_scaling():
 @pytest.mark.parametrize(
     ("spec", "expected"),
     [
-        ("virtual", {"interface": "virtual", "channel": "exo"}),
-        ("virtual:bench", {"interface": "virtual", "channel": "bench"}),
+        ("virtual", {"interface": "exo_memory", "channel": "exo"}),
+        ("virtual:bench", {"interface": "exo_memory", "channel": "bench"}),
         ("socketcan:vcan0", {"interface": "socketcan", "channel": "vcan0"}),
         (
             "socketcand:127.0.0.1:29536",
             {
-                "interface": "socketcand",
+                "interface": "exo_socketcand",
                 "host": "127.0.0.1",
                 "port": 29536,
                 "channel": "can0",

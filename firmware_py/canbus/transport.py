@@ -7,6 +7,7 @@
                                  CAN_INTERFACE=virtual
     socketcan:CHANNEL            Linux SocketCAN, e.g. socketcan:vcan0 or socketcan:can0
     socketcand:HOST:PORT[:CH]    a socketcand server, or this project's ``exo bus-hub``
+                                 (python-can's client, batching: ``socketcand_batching``)
 
 Without the flag, python-can's conventions apply: the ``CAN_INTERFACE``, ``CAN_CHANNEL``,
 ``CAN_BITRATE`` and ``CAN_CONFIG`` environment variables, then its configuration files.
@@ -14,12 +15,14 @@ Without the flag, python-can's conventions apply: the ``CAN_INTERFACE``, ``CAN_C
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import can
 
 DEFAULT_VIRTUAL_CHANNEL = "exo"
 MEMORY_INTERFACE = "exo_memory"  # firmware_py.canbus.memory_bus, a python-can plugin interface
+SOCKETCAND_INTERFACE = "exo_socketcand"  # firmware_py.canbus.socketcand_batching
 DEFAULT_SOCKETCAND_CHANNEL = "can0"
 
 
@@ -48,7 +51,7 @@ def parse_can_spec(spec: str) -> dict[str, Any]:
             raise TransportError(f"socketcand port {port} is out of range")
         channel = parts[2] if len(parts) == 3 else DEFAULT_SOCKETCAND_CHANNEL
         return {
-            "interface": "socketcand",
+            "interface": SOCKETCAND_INTERFACE,
             "host": parts[0],
             "port": port,
             "channel": channel,
@@ -72,7 +75,7 @@ def bus_config(spec: str | None) -> dict[str, Any]:
 
 
 def describe(config: dict[str, Any]) -> str:
-    if config["interface"] == "socketcand":
+    if config["interface"] in ("socketcand", SOCKETCAND_INTERFACE):
         return f"socketcand:{config['host']}:{config['port']}"
     return f"{config['interface']}:{config.get('channel', '')}"
 
@@ -96,6 +99,10 @@ def close_bus(bus: can.BusABC, timeout_s: float = 2.0) -> None:
     python-can's socketcand bus has no API for that, so its socket is reached through the
     attribute it keeps (name-mangled ``__socket``); other interfaces simply shut down.
     """
+    flush = getattr(bus, "flush", None)
+    if flush is not None:
+        with contextlib.suppress(can.CanError):
+            flush()  # frames a batching client still holds
     sock = getattr(bus, "_SocketCanDaemonBus__socket", None)
     if sock is not None:
         import socket
