@@ -99,9 +99,8 @@ def _can_spec(args: argparse.Namespace) -> str | None:
 def cmd_run(args: argparse.Namespace) -> int:
     from datetime import datetime
 
-    from hil.run import RunOptions, format_report, run_job
-
     from hil.options import usable_cpus
+    from hil.run import RunOptions, format_report, run_job
 
     if args.cpu is not None and args.cpu not in usable_cpus():
         raise CliError(f"--cpu {args.cpu}: this process may use CPUs {usable_cpus()}")
