@@ -90,10 +90,10 @@ class HubStats:
     started: float = field(default_factory=time.monotonic)
 
 
-def _parse_send(body: str) -> tuple[int, bool, bytes]:
+def _parse_send(body: bytes) -> tuple[int, bool, bytes]:
     """``send ID LEN B0 ...`` -> (id, extended, data); raises ValueError when malformed."""
     parts = body.split()
-    if len(parts) < 3 or parts[0] != "send":
+    if len(parts) < 3 or parts[0] != b"send":
         raise ValueError(body)
     can_id = int(parts[1], 16)
     length = int(parts[2], 16)
@@ -152,27 +152,22 @@ class BusHub:
     def _handle(self, client: _ClientProtocol, buffer: bytes) -> bytes:
         """Process every complete ``< ... >`` message; return the incomplete rest. The frames
         of the chunk are relayed together, after it is read."""
+        *complete, rest = buffer.split(b">")
         frames: list[tuple[int, bool, bytes]] = []
-        while True:
-            start = buffer.find(b"<")
+        for piece in complete:
+            start = piece.find(b"<")
             if start < 0:
-                buffer = b""
-                break
-            end = buffer.find(b">", start)
-            if end < 0:
-                buffer = buffer[start:]
-                break
-            body = buffer[start + 1 : end].decode("ascii", "replace").strip()
-            buffer = buffer[end + 1 :]
-            self._message(client, body, frames)
+                continue  # no opening bracket: not a message
+            self._message(client, piece[start + 1 :].strip(), frames)
         if frames:
             self._relay(client, frames)
-        return buffer
+        start = rest.find(b"<")
+        return rest[start:] if start >= 0 else b""
 
     def _message(
-        self, client: _ClientProtocol, body: str, frames: list[tuple[int, bool, bytes]]
+        self, client: _ClientProtocol, body: bytes, frames: list[tuple[int, bool, bytes]]
     ) -> None:
-        if body.startswith("send "):
+        if body.startswith(b"send "):
             try:
                 frames.append(_parse_send(body))
             except ValueError:
@@ -182,12 +177,12 @@ class BusHub:
         if frames:  # what came before this command goes first
             self._relay(client, frames)
             frames.clear()
-        if body.startswith("open "):
+        if body.startswith(b"open "):
             client.write(b"< ok >")
-        elif body == "rawmode":
+        elif body == b"rawmode":
             client.raw = True
             client.write(b"< ok >")
-        elif body == "echo":
+        elif body == b"echo":
             client.write(b"< echo >")
         else:
             self.stats.malformed += 1
@@ -195,12 +190,15 @@ class BusHub:
 
     def _relay(self, sender: _ClientProtocol, frames: list[tuple[int, bool, bytes]]) -> None:
         now = time.time()  # one receive time for the chunk: its frames came in together
-        stamp = f"{now:.6f}"
-        lines = []
-        for can_id, extended, data in frames:
-            ident = f"{can_id:08X}" if extended else f"{can_id:03X}"
-            lines.append(f"< frame {ident} {stamp} {data.hex().upper()} >")
-        out = "".join(lines).encode("ascii")
+        stamp = b"%.6f" % now
+        out = b"".join(
+            [
+                b"< frame %08X %b %b >" % (can_id, stamp, data.hex().upper().encode())
+                if extended
+                else b"< frame %03X %b %b >" % (can_id, stamp, data.hex().upper().encode())
+                for can_id, extended, data in frames
+            ]
+        )
         self.stats.frames += len(frames)
         sender.frames_in += len(frames)
         for c in self._clients:

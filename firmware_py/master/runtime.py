@@ -237,14 +237,10 @@ class ControllerMaster:
         raw = self._feedback_raw  # holds the required TPDOs only
         raw.clear()
         recv, receive, required = self.bus.recv, self._receive, len(self._required)
-        deadline = None
+        deadline = time.monotonic() + LOCKSTEP_DEADLINE_S
         while len(raw) < required:
-            msg = recv(0.0)
-            if msg is None:
-                if deadline is None:
-                    deadline = time.monotonic() + LOCKSTEP_DEADLINE_S
-                remaining = deadline - time.monotonic()
-                msg = recv(remaining) if remaining > 0 else None
+            remaining = deadline - time.monotonic()
+            msg = recv(remaining) if remaining > 0 else None  # at once when one is queued
             if msg is None:
                 missing = [c for c in self._required if c not in raw]
                 names = ", ".join(
