@@ -51,6 +51,36 @@ def test_gait_model_derivatives_are_exact():
     assert np.allclose(slopes, (values2 - values) / h, rtol=1e-4, atol=1e-3)
 
 
+@pytest.mark.parametrize(
+    ("activity", "speed"),
+    [("LW", 0.7), ("LW", 1.33), ("LW", 2.0), ("LR", 2.2), ("LR", 3.0), ("RA", 1.33), ("RD", 1.33)],
+)
+def test_the_1_khz_table_follows_the_series(activity, speed):
+    """The loop evaluates the gait through a spline table: it must stay far below what the IMUs
+    resolve (0.01 deg, 0.1 deg/s) from the Fourier series, everywhere in the cycle."""
+    shape = gait_shape(activity, speed)
+    table = shape.table
+    phases = np.random.default_rng(0).random(3000)
+    series = np.array([np.concatenate(shape.evaluate(p)) for p in phases])  # values, slopes
+    tabled = np.array([table.evaluate(p) for p in phases])  # shank, d, foot, d, moment
+    for column, series_column, tolerance in ((0, 0, 1e-5), (2, 1, 1e-5), (4, 2, 1e-6)):
+        assert np.max(np.abs(tabled[:, column] - series[:, series_column])) < tolerance
+    rate_tolerance = 0.01 * shape.stride_time  # 0.01 deg/s, in deg per cycle
+    for column, series_column in ((1, 3), (3, 4)):
+        assert np.max(np.abs(tabled[:, column] - series[:, series_column])) < rate_tolerance
+    # at the nodes the spline is the series itself
+    assert table.evaluate(0.25)[0] == pytest.approx(shape.evaluate(0.25)[0][0], abs=1e-12)
+
+
+def test_noise_drawn_in_blocks_is_the_sequence_of_single_draws():
+    from hil.plant.sensors import NOISE_BLOCK, NormalStream
+
+    stream = NormalStream(np.random.default_rng(5))
+    single = np.random.default_rng(5)
+    drawn = [stream() for _ in range(3 * NOISE_BLOCK + 7)]  # across block boundaries
+    assert drawn == [float(single.standard_normal()) for _ in range(len(drawn))]
+
+
 def _stance_durations(perturb: str):
     person = Person(PersonParams(stride_cv=0.0), seed=1, start_s=0.0)
     mill = Treadmill(1.33, perturb, gait_cycles=30, seed=3)

@@ -28,6 +28,7 @@ silent, and its exception kept in ``MemoryBus.failures`` for the owner to report
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections import deque
 from collections.abc import Callable
@@ -154,7 +155,8 @@ class MemoryBus(can.BusABC):
         for listener, exc in failed:
             self.listeners.remove(listener)
             self.failures.append((listener, exc))
-            listener.on_error(exc)
+            with contextlib.suppress(NotImplementedError):  # python-can's default: no handler
+                listener.on_error(exc)
         self.wire.rewire()
 
     # -- python-can ------------------------------------------------------------------------------

@@ -237,6 +237,8 @@ class ControllerMaster:
         raw = self._feedback_raw  # holds the required TPDOs only
         raw.clear()
         recv, receive, required = self.bus.recv, self._receive, len(self._required)
+        if self.fault_reason is not None:
+            required = 0  # the safe-state SYNCs only carry the stop: no waiting on a lost node
         deadline = time.monotonic() + LOCKSTEP_DEADLINE_S
         while len(raw) < required:
             remaining = deadline - time.monotonic()
