@@ -115,7 +115,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         gait_cycles=args.gait_cycles,
         subject=args.subject,
         assist=args.assist,
-        seed=args.seed,
         out_dir=out,
         can=_can_spec(args),
         realtime=args.realtime,
@@ -128,7 +127,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         rrd=args.rrd,
         config=config,
     )
-    metrics = run_job(opts)
+    if len(args.seed) > 1:
+        from hil.sweep import format_sweep, seed_sweep
+
+        results = seed_sweep(opts, args.seed, args.jobs)
+        print(format_sweep(args.seed, results))
+        print(f"results in {out}/seed-N/")
+        return 1 if any(m["fault"] for m in results) else 0
+    metrics = run_job(dataclasses.replace(opts, seed=args.seed[0]))
     print(format_report(metrics))
     print(f"results in {out}/")
     return 1 if metrics["fault"] else 0
@@ -223,6 +229,18 @@ def cmd_viz(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from hil.bench import bench_json, format_table, run_bench
+    from hil.options import RunOptions
+
+    opts = RunOptions(
+        activity=args.activity, speed=args.speed, gait_cycles=args.gait_cycles, seed=args.seed
+    )
+    result = run_bench(opts, hub=not args.no_hub)
+    print(bench_json(result) if args.json else format_table(result))
+    return 0
+
+
 def cmd_bus_load(args: argparse.Namespace) -> int:
     import json
 
@@ -270,7 +288,7 @@ def _add_can(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_walk(p: argparse.ArgumentParser) -> None:
+def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
     p.add_argument(
         "--activity",
         choices=("LW", "LR", "RA", "RD"),
@@ -280,7 +298,23 @@ def _add_walk(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=_positive_float, default=1.33, metavar="M_S")
     p.add_argument("--gait-cycles", type=_count, default=30, metavar="N")
     p.add_argument("--subject", choices=sorted(SUBJECTS), default="P1")
-    p.add_argument("--seed", type=int, default=0)
+    if seeds:
+        p.add_argument(
+            "--seed",
+            type=int,
+            nargs="+",
+            default=[0],
+            metavar="N",
+            help="one run per seed (several: a sweep, each in OUT/seed-N, --jobs at once)",
+        )
+        p.add_argument(
+            "--jobs",
+            type=_count,
+            metavar="N",
+            help="runs at once in a sweep of seeds (default: the CPUs this process may use)",
+        )
+    else:
+        p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--perturb",
         choices=("none", "forward", "backward", "both", "slow"),
@@ -319,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("run", help="the HIL rig with the controller: an emulated person walks")
-    _add_walk(p)
+    _add_walk(p, seeds=True)
     p.add_argument(
         "--assist",
         type=_fraction,
@@ -400,6 +434,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="live: the bus is run in lock-step; show simulated (SYNC) time",
     )
     p.set_defaults(handler=cmd_viz)
+
+    p = sub.add_parser("bench", help="how fast the rig runs: one table (a benchmark, not a test)")
+    p.add_argument("--activity", choices=("LW", "LR", "RA", "RD"), default="LW")
+    p.add_argument("--speed", type=_positive_float, default=1.33, metavar="M_S")
+    p.add_argument(
+        "--gait-cycles",
+        type=_ranged(int, 8, 10**6, "at least 8: assistance starts after five silent strides"),
+        default=30,
+        metavar="N",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-hub", action="store_true", help="leave out the run over the hub")
+    p.add_argument("--json", action="store_true", help="the figures as JSON")
+    p.set_defaults(handler=cmd_bench)
 
     p = sub.add_parser("bus-load", help="worst-case bus load of the PDO plan")
     p.add_argument("--bitrate", type=_bitrate, default=1_000_000, metavar="B")

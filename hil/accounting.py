@@ -61,6 +61,8 @@ class CycleAccounting:
         self.totals_ns = dict.fromkeys(CATEGORIES, 0)
         self.core_cycles_us: list[float] = []  # per assisted cycle, both legs
         self.plant_cycles_us: list[float] = []
+        self.all_core_cycles_us: list[float] = []  # per cycle, whatever the legs do
+        self.all_plant_cycles_us: list[float] = []
         self._stack = [BASE]
         self._last = time.perf_counter_ns()
         self._mark = (0, 0)
@@ -90,9 +92,12 @@ class CycleAccounting:
     def _cycle_mark(self, master: ControllerMaster) -> None:
         """At the start of each master cycle: the last cycle's core and plant time."""
         core, plant = self.totals_ns["core"], self.totals_ns["plant"]
+        core_us, plant_us = (core - self._mark[0]) / 1000.0, (plant - self._mark[1]) / 1000.0
+        self.all_core_cycles_us.append(core_us)
+        self.all_plant_cycles_us.append(plant_us)
         if all(leg.mode is Mode.ASSIST for leg in master.exo.legs.values()):
-            self.core_cycles_us.append((core - self._mark[0]) / 1000.0)
-            self.plant_cycles_us.append((plant - self._mark[1]) / 1000.0)
+            self.core_cycles_us.append(core_us)
+            self.plant_cycles_us.append(plant_us)
         self._mark = (core, plant)
 
     @contextmanager

@@ -12,10 +12,16 @@ bus hub, a Rerun listener) can inherit a held lock.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
-from collections.abc import Callable, Sequence
+import os
+import statistics
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from firmware_py.params import ControllerParams
@@ -55,3 +61,77 @@ def run_jobs(
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         return list(pool.map(task, jobs))
+
+
+def run_job_task(job: Job) -> dict[str, Any]:
+    """A whole ``exo run`` (its files in ``job.opts.out_dir``) as a pool's task: its metrics.
+    What the run and its processes print goes to ``out_dir/console.txt``, not to a terminal
+    that the other runs share."""
+    from hil.run import run_job
+
+    job.opts.out_dir.mkdir(parents=True, exist_ok=True)
+    with _console_to(job.opts.out_dir / "console.txt"):
+        return run_job(job.opts)
+
+
+@contextmanager
+def _console_to(path: Path) -> Iterator[None]:
+    """Standard output and error, of this process and the ones it starts, into ``path``."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with path.open("w") as console:
+        os.dup2(console.fileno(), 1)
+        os.dup2(console.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+
+
+def seed_sweep(opts: RunOptions, seeds: Sequence[int], workers: int | None) -> list[dict]:
+    """``exo run`` once per seed, each in ``out_dir/seed-N`` and, across processes, on a CPU
+    of its own (job k on the k-th usable CPU, round robin)."""
+    cpus = usable_cpus()
+    jobs = [
+        Job(
+            dataclasses.replace(
+                opts,
+                seed=seed,
+                out_dir=opts.out_dir / f"seed-{seed}",
+                cpu=opts.cpu if opts.cpu is not None else cpus[k % len(cpus)],
+            )
+        )
+        for k, seed in enumerate(seeds)
+    ]
+    return run_jobs(jobs, workers, task=run_job_task)
+
+
+def format_sweep(seeds: Sequence[int], results: Sequence[dict]) -> str:
+    """One line per seed, then the mean over the seeds of each leg's mean RMSE and r."""
+    lines = [f"{'seed':>6s} {'RMSE % left':>12s} {'right':>7s} {'r left':>7s} {'right':>7s}  fault"]
+    per_leg: dict[str, list[tuple[float, float]]] = {side: [] for side in SIDES}
+    for seed, m in zip(seeds, results, strict=True):
+        cells = []
+        for side in SIDES:
+            mean = m[f"{side}_summary"]["mean"]
+            if mean:
+                per_leg[side].append((mean["rmse_percent"], mean["pearson_r"]))
+            cells.append(mean)
+        rmse = " ".join(f"{c['rmse_percent']:7.2f}" if c else f"{'-':>7s}" for c in cells)
+        r = " ".join(f"{c['pearson_r']:7.3f}" if c else f"{'-':>7s}" for c in cells)
+        lines.append(f"{seed:6d} {rmse:>20s} {r}  {m['fault'] or ''}")
+    means = []
+    for side in SIDES:
+        values = per_leg[side]
+        if values:
+            rmse = statistics.fmean(v[0] for v in values)
+            r = statistics.fmean(v[1] for v in values)
+            means.append(f"{side} RMSE {rmse:.2f} %, r {r:.3f}")
+    lines.append(f"mean over {len(results)} seeds: " + "; ".join(means))
+    return "\n".join(lines)
