@@ -35,6 +35,8 @@ from typing import Any
 import can
 from can.interfaces.socketcand.socketcand import SocketCanDaemonBus
 
+from firmware_py.canbus.frame import DataFrame
+
 READ_BYTES = 65536
 CLOSED_WAIT_S = 0.05
 MAX_PARTIAL_BYTES = 4096  # an unterminated message longer than this is garbage: dropped
@@ -61,11 +63,16 @@ def parse_frame(body: bytes, channel: str) -> can.Message | None:
     try:
         if kind == b"frame":
             data = bytearray(binascii.unhexlify(parts[3])) if len(parts) > 3 else bytearray()
+            if len(ident) == 3:
+                msg: can.Message = DataFrame(int(ident, 16), data)
+                msg.timestamp = float(stamp)
+                msg.channel = channel
+                return msg
             return can.Message(
                 timestamp=float(stamp),
                 arbitration_id=int(ident, 16),
                 data=data,
-                is_extended_id=len(ident) != 3,
+                is_extended_id=True,
                 channel=channel,
             )
         if kind == b"error":  # no details on the wire: one zero byte, as python-can does

@@ -30,6 +30,7 @@ from canopen.emcy import EmcyError
 from firmware_py.canbus import cia402, plan
 from firmware_py.canbus.cia402 import Command, State
 from firmware_py.canbus.codec import CODECS
+from firmware_py.canbus.frame import DataFrame
 from firmware_py.core.angles import ImuReading
 from firmware_py.core.exo import SIDES, ExoController
 from firmware_py.core.gait_events import EventKind
@@ -125,7 +126,7 @@ class ControllerMaster:
 
     # -- frames ---------------------------------------------------------------------------------
     def _send(self, cob_id: int, data: bytes) -> None:
-        self.bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
+        self.bus.send(DataFrame(cob_id, data))
 
     def _receive(self, msg: can.Message) -> None:
         if msg.is_error_frame or msg.is_remote_frame:

@@ -24,12 +24,12 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-import can
 import canopen
 from canopen.nmt import NmtSlave
 from canopen.objectdictionary import ObjectDictionary
 
 from firmware_py.canbus import plan
+from firmware_py.canbus.frame import DataFrame
 
 DUMMY_INDICES = frozenset(range(0x0001, 0x0008))
 EMCY_PDO_LENGTH = 0x8210
@@ -184,7 +184,10 @@ class EmulatedNode:
 
     def on_sync(self, t: float) -> None:
         """A SYNC at simulated time ``t``: actuate RPDOs, let the device step, send TPDOs."""
-        self.advance(t)
+        if t >= self._next_clock_check:
+            self.advance(t)
+        else:
+            self.t = t  # no heartbeat due: the clock only moves
         rpdos, tpdos = self._rpdos, self._tpdos
         if rpdos is None or tpdos is None:
             rpdos, tpdos = self._pdo_config()
@@ -414,8 +417,7 @@ class EmulatedNode:
         driven by one thread and has no notifier, so both are left out (its SDO, NMT and EMCY
         frames still go through canopen)."""
         if self.network is not None:
-            frame = can.Message(arbitration_id=cob_id, data=data, is_extended_id=False)
-            self.network.bus.send(frame)
+            self.network.bus.send(DataFrame(cob_id, data))
 
     def _store(self, index: int, subindex: int, data: bytes) -> None:
         """Write the device's own value (no access check, no callbacks)."""
