@@ -236,7 +236,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     opts = RunOptions(
         activity=args.activity, speed=args.speed, gait_cycles=args.gait_cycles, seed=args.seed
     )
-    result = run_bench(opts, hub=not args.no_hub)
+    result = run_bench(opts, hub=not args.no_hub, repeat=args.repeat)
     print(bench_json(result) if args.json else format_table(result))
     return 0
 
@@ -446,6 +446,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-hub", action="store_true", help="leave out the run over the hub")
+    p.add_argument(
+        "--repeat",
+        type=_ranged(int, 1, 100, "1 to 100 runs"),
+        default=3,
+        metavar="N",
+        help="runs of each speed measurement; medians are reported (default 3)",
+    )
     p.add_argument("--json", action="store_true", help="the figures as JSON")
     p.set_defaults(handler=cmd_bench)
 

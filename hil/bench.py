@@ -10,8 +10,9 @@ Three runs of the same walk (level walking, 30 gait cycles by default), one afte
 3. **over the hub**: ``exo run``'s default, the hub and two processes (the HIL, the
    controller) sharing one CPU, with the same ratios and the frames the hub relayed per second.
 
-A benchmark, not a test: the machine is shared, so read the figures of one run together (and
-rerun it to see their spread); nothing here passes or fails.
+Runs 2 and 3 are repeated (``--repeat``, default 3) and their medians reported with the
+range: on a shared machine one run's speed moves by a fifth from minute to minute. A
+benchmark, not a test: nothing here passes or fails.
 """
 
 from __future__ import annotations
@@ -102,8 +103,11 @@ def measure_in_process(opts: RunOptions, work: Path) -> dict:
 
 def measure_hub(opts: RunOptions, work: Path) -> dict:
     from hil.run import run_job  # the processes' outputs, metrics and plots
+    from hil.sweep import console_to
 
-    metrics = run_job(dataclasses.replace(opts, out_dir=work / "hub", can=None))
+    (work / "hub").mkdir(exist_ok=True)
+    with console_to(work / "hub" / "console.txt"):  # the controller's boot log, not the table
+        metrics = run_job(dataclasses.replace(opts, out_dir=work / "hub", can=None))
     with (work / "hub" / "bus.log").open() as log:
         frames = sum(1 for _ in log)
     return {
@@ -115,15 +119,30 @@ def measure_hub(opts: RunOptions, work: Path) -> dict:
     }
 
 
-def run_bench(opts: RunOptions, hub: bool = True) -> BenchResult:
+def _median_of(runs: list[dict]) -> dict:
+    """Each figure's median over the runs, with ``<figure>_range`` (min, max) for the ratios."""
+    out: dict = {}
+    for key in runs[0]:
+        values = [r[key] for r in runs]
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            out[key] = statistics.median(values)
+            if key.startswith("lockstep_rtf"):
+                out[f"{key}_range"] = [min(values), max(values)]
+        else:
+            out[key] = values[0]
+    out["repeats"] = len(runs)
+    return out
+
+
+def run_bench(opts: RunOptions, hub: bool = True, repeat: int = 3) -> BenchResult:
     rig = make_rig(opts)
     result = BenchResult(opts.activity, opts.speed, opts.gait_cycles, rig.end_s)
     with tempfile.TemporaryDirectory(prefix="exo-bench-") as tmp:
         work = Path(tmp)
         result.figures.update(measure_breakdown(opts, work))
-        result.figures.update(measure_in_process(opts, work))
+        result.figures.update(_median_of([measure_in_process(opts, work) for _ in range(repeat)]))
         if hub:
-            result.figures.update(measure_hub(opts, work))
+            result.figures.update(_median_of([measure_hub(opts, work) for _ in range(repeat)]))
     return result
 
 
@@ -140,24 +159,30 @@ def format_table(result: BenchResult) -> str:
         f"{'plant per cycle, both legs':44s} median {f['plant_step_us_median']:.1f} us, "
         f"p99 {f['plant_step_us_p99']:.1f} us",
         f"{'lock-step, one process (--can virtual)':44s} {f['lockstep_rtf_inprocess']:.2f}x real "
-        f"time, boot included ({f['inprocess_wall_s']:.1f} s); the SYNC loop "
+        f"time ({_range(f, 'lockstep_rtf_inprocess')}), boot included; the SYNC loop "
         f"{f['lockstep_rtf_inprocess_loop']:.2f}x, {f['inprocess_cycle_us']:.0f} us a cycle",
     ]
     if "lockstep_rtf_hub" in f:
         lines += [
             f"{'lock-step over the hub (3 processes)':44s} {f['lockstep_rtf_hub']:.2f}x real "
-            f"time, process start included ({f['hub_wall_s']:.1f} s); the SYNC loop "
+            f"time ({_range(f, 'lockstep_rtf_hub')}), process start included; the SYNC loop "
             f"{f['lockstep_rtf_hub_loop']:.2f}x",
             f"{'frames through the hub':44s} {f['hub_frames_per_s']:,.0f} frames/s",
         ]
     ranked = sorted(f["breakdown_percent"].items(), key=lambda kv: -kv[1])
     shares = ", ".join(f"{LABELS[k]} {v:.0f} %" for k, v in ranked)
     lines += [
+        f"{'':44s} medians of {f['repeats']} runs each",
         "",
         f"where one in-process cycle goes (instrumented, {f['instrumented_cycle_us']:.0f} us a "
         f"cycle): {shares}",
     ]
     return "\n".join(lines)
+
+
+def _range(figures: dict, key: str) -> str:
+    low, high = figures[f"{key}_range"]
+    return f"{low:.2f}-{high:.2f}x"
 
 
 def bench_json(result: BenchResult) -> str:

@@ -70,12 +70,12 @@ def run_job_task(job: Job) -> dict[str, Any]:
     from hil.run import run_job
 
     job.opts.out_dir.mkdir(parents=True, exist_ok=True)
-    with _console_to(job.opts.out_dir / "console.txt"):
+    with console_to(job.opts.out_dir / "console.txt"):
         return run_job(job.opts)
 
 
 @contextmanager
-def _console_to(path: Path) -> Iterator[None]:
+def console_to(path: Path) -> Iterator[None]:
     """Standard output and error, of this process and the ones it starts, into ``path``."""
     sys.stdout.flush()
     sys.stderr.flush()
