@@ -66,4 +66,6 @@ def _main_thread() -> bool:
 
 def write_truth(out_dir: Path, nodes: HilNodeSet) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out_dir / "hil.npz", **nodes.truth.arrays(nodes.rig))
+    # uncompressed: compression halves the file (5 to 2.5 MB for 30 cycles) and took a
+    # quarter of a second of every run
+    np.savez(out_dir / "hil.npz", **nodes.truth.arrays(nodes.rig))

@@ -96,7 +96,9 @@ def run_controller(
 
 def write_outputs(out_dir: Path, master: ControllerMaster, result: ControllerResult) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out_dir / "controller.npz", **master.trace.arrays())
+    # uncompressed: compression halves the file (5 to 2.5 MB for 30 cycles) and took a
+    # quarter of a second of every run
+    np.savez(out_dir / "controller.npz", **master.trace.arrays())
     strides = {
         side: [stride_json(s) for s in master.exo.legs[side].tracker.strides] for side in SIDES
     }
