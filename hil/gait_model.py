@@ -62,14 +62,10 @@ class GaitShape:
         return (self.coefficients.shape[1] - 1) // 2
 
     def evaluate(self, phase: float) -> tuple[np.ndarray, np.ndarray]:
-        """(values, d/dphase) of shank angle, foot pitch and moment at one phase."""
-        k = np.arange(1, self.harmonics + 1)
-        x = 2.0 * math.pi * phase * k
-        c, s = np.cos(x), np.sin(x)
-        a, b = self.coefficients[:, 1::2], self.coefficients[:, 2::2]
-        values = self.coefficients[:, 0] + a @ c + b @ s
-        slopes = 2.0 * math.pi * ((b * k) @ c - (a * k) @ s)
-        return values, slopes
+        """(values, d/dphase) of shank angle, foot pitch and moment at one phase (the series
+        itself; the 1 kHz loop reads ``table``)."""
+        at = np.array([phase])
+        return self.sample(at)[:, 0], self.sample_slopes(at)[:, 0]
 
     def sample(self, phase: np.ndarray) -> np.ndarray:
         """Values of the three signals at many phases: (3, n)."""
@@ -95,7 +91,7 @@ class GaitTable:
     Evaluating 12 harmonics of three signals with numpy took ~45 us a call, twice a
     millisecond; a spline through values and slopes is a few multiplications per signal, and
     at 512 nodes it stays within 1.2e-6 deg and 0.002 deg/s of the series on every condition
-    of the model (``tests/test_gait_model.py``), far under the IMUs' 0.01 deg resolution.
+    of the model (``tests/test_plant.py``), far under the IMUs' 0.01 deg resolution.
     """
 
     def __init__(self, values: np.ndarray, slopes: np.ndarray) -> None:

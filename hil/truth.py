@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.rig import SIDES, Rig
+from hil.rig import SIDES, LegWorld, Rig
 
 LEG_SIGNALS = (
     "moment",
@@ -26,6 +26,20 @@ LEG_SIGNALS = (
 COLUMNS = ("t", "belt_speed", *(f"{side}_{name}" for side in SIDES for name in LEG_SIGNALS))
 
 
+def _leg_row(leg: LegWorld) -> tuple[float, ...]:
+    """One leg's values, in the order of ``LEG_SIGNALS``."""
+    kin, cable = leg.kin, leg.cable
+    return (
+        kin.ankle_moment,
+        kin.shank_angle,
+        kin.dorsiflexion,
+        cable.force_n,
+        leg.last_reading,
+        leg.motor.retraction_mm,
+        cable.migration_mm,
+    )
+
+
 class TruthRecorder:
     """One row per control period, kept as a tuple (one append per period, not one per
     value); ``arrays`` turns the rows into columns once, at the end."""
@@ -34,27 +48,9 @@ class TruthRecorder:
         self.rows: list[tuple[float, ...]] = []
 
     def record(self, rig: Rig, t: float) -> None:
-        left, right = rig.legs["left"], rig.legs["right"]
-        kl, kr, cl, cr = left.kin, right.kin, left.cable, right.cable
+        legs = rig.legs
         self.rows.append(
-            (
-                t,
-                rig.treadmill.speed,
-                kl.ankle_moment,
-                kl.shank_angle,
-                kl.shank_angle + kl.foot_pitch,
-                cl.force_n,
-                left.last_reading,
-                left.motor.retraction_mm,
-                cl.migration_mm,
-                kr.ankle_moment,
-                kr.shank_angle,
-                kr.shank_angle + kr.foot_pitch,
-                cr.force_n,
-                right.last_reading,
-                right.motor.retraction_mm,
-                cr.migration_mm,
-            )
+            (t, rig.treadmill.speed, *_leg_row(legs["left"]), *_leg_row(legs["right"]))
         )
 
     def column(self, name: str) -> np.ndarray:

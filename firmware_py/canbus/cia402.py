@@ -7,6 +7,7 @@ drive emulator, which implements the transitions. Pure functions and constants o
 from __future__ import annotations
 
 import enum
+import functools
 
 PROFILE_VELOCITY_MODE = 3  # 0x6060
 
@@ -65,6 +66,7 @@ class Command(enum.IntEnum):
 CW_FAULT_RESET = 0x0080
 
 
+@functools.cache  # pure, a handful of distinct words, and read on every SYNC of each drive
 def decode_statusword(statusword: int) -> State:
     for mask, value, state in _STATUS_PATTERNS:
         if statusword & mask == value:

@@ -39,8 +39,6 @@ class PdoCodec:
 
     def pack(self, *values: float) -> bytes:
         """From physical values, rounded and saturated to each field's integer range."""
-        if len(values) != len(self.scales):
-            raise ValueError(f"{self.pdo.name} has {len(self.scales)} fields, got {len(values)}")
         raw = []
         for v, s, (lo, hi) in zip(values, self.scales, self._ranges, strict=True):
             r = round(v / s)

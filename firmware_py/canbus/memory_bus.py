@@ -189,8 +189,3 @@ class MemoryBus(can.BusABC):
         self.wire.disconnect(self)
         self._queue.clear()
         super().shutdown()
-
-    @property
-    def pending(self) -> int:
-        """Frames queued for ``recv``."""
-        return len(self._queue)

@@ -118,7 +118,6 @@ class ControllerMaster:
             cob: CODECS[plan.PDO_BY_COB[cob].name].unpack_raw for cob in self._fb_cob
         }
         self._cmd_cob = plan.PDO_BY_NAME["DRIVE_CMD"].cob_id
-        self._state_of_status: dict[int, State] = {}  # decode_statusword, memoised
         self._next_heartbeat_check = 0  # no heartbeat can be overdue before this SYNC
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
@@ -290,9 +289,7 @@ class ControllerMaster:
             if raw is None:
                 continue
             status = self._fb_unpack[cob](raw)[1]
-            state = self._state_of_status.get(status)
-            if state is None:
-                state = self._state_of_status[status] = cia402.decode_statusword(status)
+            state = cia402.decode_statusword(status)
             if (
                 state is not State.OPERATION_ENABLED
                 and self._controlword[side] == Command.ENABLE_OPERATION

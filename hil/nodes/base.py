@@ -21,7 +21,7 @@ SYNC), and its heartbeat runs on a wall-clock thread. Here, built once for all e
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import canopen
@@ -83,9 +83,15 @@ class _PdoConfig:
     # RPDO: (index, subindex, offset, bytes, plain); plain objects are written straight into
     # the dictionary (see EmulatedNode._apply_rpdo)
     writes: tuple[tuple[int, int, int, int, bool], ...] = ()
+    #: a cyclic synchronous TPDO (types 1-240) goes out every n-th SYNC; 0: not cyclic
+    every_n_sync: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.every_n_sync = self.transmission_type if self.synchronous else 0
 
     @property
     def synchronous(self) -> bool:
+        """Transmission types 0-240: taken on (RPDO) or sent at (TPDO) a SYNC."""
         return self.transmission_type <= 240
 
 
@@ -119,7 +125,8 @@ class EmulatedNode:
         self._tpdos: list[_PdoConfig] | None = None
         self._pending: dict[int, bytes] = {}
         self._sync_count = 0
-        self._consumed: dict[int, tuple[int, int]] = {}  # node id -> (time ms, last seen, ms)
+        # node id -> (consumer time, ms; the node's clock_ms when its heartbeat was last seen)
+        self._consumed: dict[int, tuple[int, int]] = {}
         self.heartbeat_lost: set[int] = set()
         # Raw values by (index, subindex): LocalNode.get_data walks the dictionary and every
         # read callback, too slow for several reads per node per millisecond.
@@ -203,8 +210,8 @@ class EmulatedNode:
         count = self._sync_count = self._sync_count + 1
         if operational:
             for cfg in tpdos:
-                every = cfg.transmission_type
-                if every and every <= 240 and count % every == 0:
+                every = cfg.every_n_sync
+                if every and count % every == 0:
                     self._send(cfg.cob_id, self._sample_tpdo(cfg))
 
     @property
