@@ -100,7 +100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from datetime import datetime
 
     from hil.options import usable_cpus
-    from hil.run import RunOptions, format_report, run_job
+    from hil.run import RunError, RunOptions, format_report, run_job
 
     if args.cpu is not None and args.cpu not in usable_cpus():
         raise CliError(f"--cpu {args.cpu}: this process may use CPUs {usable_cpus()}")
@@ -126,6 +126,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         viz=args.viz,
         rrd=args.rrd,
         config=config,
+        device=args.device,
+        identify=not args.no_identify,
     )
     if len(args.seed) > 1:
         from hil.sweep import format_sweep, seed_sweep
@@ -134,10 +136,38 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(format_sweep(args.seed, results))
         print(f"results in {out}/seed-N/")
         return 1 if any(m["fault"] for m in results) else 0
-    metrics = run_job(dataclasses.replace(opts, seed=args.seed[0]))
+    try:
+        metrics = run_job(dataclasses.replace(opts, seed=args.seed[0]))
+    except RunError as exc:
+        print(f"exo run: {exc}", file=sys.stderr)
+        return 1
     print(format_report(metrics))
     print(f"results in {out}/")
     return 1 if metrics["fault"] else 0
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    import json
+
+    from hil.identify import identify_device
+    from hil.run import RunOptions
+
+    config = resolve_config(args.config) if args.config else None
+    if config is not None:
+        load_config(config)
+    opts = RunOptions(
+        subject=args.subject, assist=args.assist, seed=args.seed, device=args.device, config=config
+    )
+    report = identify_device(opts, args.out)
+    if args.json:
+        print(json.dumps(report, indent=1))
+    else:
+        print(report["summary"])
+    if report["fault"]:
+        print(f"identification failed: {report['fault']}", file=sys.stderr)
+        return 1
+    print(f"configuration written to {args.out}")
+    return 0
 
 
 def cmd_hil(args: argparse.Namespace) -> int:
@@ -153,6 +183,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
         perturb=args.perturb,
         slope_deg=args.slope,
         stand_s=args.stand,
+        device=args.device,
     )
 
     def ready() -> None:
@@ -288,6 +319,30 @@ def _add_can(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _device_choice(text: str) -> str:
+    """--device: nominal, random or a device TOML file that loads."""
+    if text in ("nominal", "random"):
+        return text
+    from hil.device import DeviceError, load_device
+
+    try:
+        load_device(text)
+    except DeviceError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _add_device(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--device",
+        type=_device_choice,
+        default="nominal",
+        metavar="nominal|random|FILE.toml",
+        help="the emulated exoskeleton (hil.device): the middle of every range, one drawn "
+        "from the seed, or a file (default nominal)",
+    )
+
+
 def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
     p.add_argument(
         "--activity",
@@ -298,6 +353,7 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
     p.add_argument("--speed", type=_positive_float, default=1.33, metavar="M_S")
     p.add_argument("--gait-cycles", type=_count, default=30, metavar="N")
     p.add_argument("--subject", choices=sorted(SUBJECTS), default="P1")
+    _add_device(p)
     if seeds:
         p.add_argument(
             "--seed",
@@ -388,7 +444,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="default: a local hub with the HIL and the controller as separate "
         "processes; virtual: both in this process; socketcan:vcan0",
     )
+    p.add_argument(
+        "--no-identify",
+        action="store_true",
+        help="run the configuration as given (e.g. table_s1 as printed, no [device] table): "
+        "by default the controller first identifies the device over the bus",
+    )
     p.set_defaults(handler=cmd_run)
+
+    p = sub.add_parser(
+        "identify",
+        help="identify the emulated suit and drive over the bus, the wearer standing; "
+        "writes a controller configuration with its [device] table",
+    )
+    p.add_argument("--subject", choices=sorted(SUBJECTS), default="P1")
+    p.add_argument("--seed", type=int, default=0, help="draws --device random")
+    _add_device(p)
+    p.add_argument("--assist", type=_fraction, default=0.15, metavar="FRACTION")
+    p.add_argument(
+        "--config",
+        metavar="FILE.toml|NAME",
+        help="the base configuration (default emulated_rig); its [stance] k_all and "
+        "admittance_b are replaced by what the device gives",
+    )
+    p.add_argument("--out", type=Path, default=Path("identified.toml"), metavar="FILE.toml")
+    p.add_argument("--json", action="store_true", help="the estimates and the device's truth")
+    p.set_defaults(handler=cmd_identify)
 
     p = sub.add_parser("hil", help="the HIL rig alone: emulated person, drives and sensors")
     _add_walk(p)

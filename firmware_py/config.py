@@ -18,6 +18,7 @@ either returns a complete ``ControllerParams`` or raises ``ConfigError``.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import sys
 from pathlib import Path
@@ -26,6 +27,7 @@ from typing import Any
 from firmware_py.params import (
     SUBJECTS,
     ControllerParams,
+    DeviceModel,
     GaitEventParams,
     ProfileParams,
     StanceParams,
@@ -104,6 +106,15 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "height_m": (0.5, 2.5),
         "lever_arm_mm": (20.0, 300.0),
     },
+    "device": {
+        "k_all_n_per_mm": (0.1, 1000.0),
+        "k_peak_n_per_mm": (0.1, 1000.0),
+        "slack_mm": (0.0, 100.0),
+        "loop_delay_ms": (0.0, 100.0),
+        "drive_bandwidth_hz": (0.5, 1000.0),
+        "drive_damping": (0.05, 5.0),
+        "phase_margin_deg": (10.0, 85.0),
+    },
     "": {
         "control_rate_hz": (10.0, 10000.0),
         "imu_rate_hz": (1.0, 2000.0),
@@ -181,14 +192,60 @@ def params_from_dict(
             changes[key] = _section(key, value, getattr(base, key))
         elif key == "subject":
             changes["subject"] = _subject(value)
+        elif key == "device":
+            changes["device"] = _device(value)
         elif key in RANGES[""]:
             changes[key] = _number("", key, value)
         else:
-            allowed = ", ".join(sorted([*_SECTIONS, "subject", *RANGES[""]]))
+            allowed = ", ".join(sorted([*_SECTIONS, "device", "subject", *RANGES[""]]))
             raise ConfigError(f"unknown key '{key}' (allowed: {allowed})")
+    if "device" in changes:
+        changes["stance"] = stance_from_device(
+            changes["device"], changes.get("stance", base.stance), data.get("stance", {})
+        )
     params = dataclasses.replace(base, **changes)
     _check_consistency(params)
     return params
+
+
+#: the stance keys an identified ``[device]`` table determines
+DERIVED_FROM_DEVICE = ("k_all", "admittance_b")
+
+
+def _device(table: Any) -> DeviceModel:
+    if not isinstance(table, dict):
+        raise ConfigError(f"'device' must be a table, got {type(table).__name__}")
+    values = {}
+    for key, value in table.items():
+        if key not in RANGES["device"]:
+            allowed = ", ".join(sorted(RANGES["device"]))
+            raise ConfigError(f"unknown key 'device.{key}' (allowed: {allowed})")
+        values[key] = _number("device", key, value)
+    required = {f.name for f in dataclasses.fields(DeviceModel)} - {"phase_margin_deg"}
+    missing = sorted(required - values.keys())
+    if missing:
+        raise ConfigError(f"'device' needs {', '.join(missing)}")
+    return DeviceModel(**values)
+
+
+def stance_from_device(device: DeviceModel, stance: StanceParams, given: Any) -> StanceParams:
+    """K_all from the identified curve; B from the phase-margin rule on the stiffest slope,
+    the loop's bandwidth and its delay (plus the command's hold, half a period)."""
+    from firmware_py.core.identification import HOLD_S
+    from firmware_py.core.stance import admittance_for_phase_margin
+
+    clash = [k for k in DERIVED_FROM_DEVICE if isinstance(given, dict) and k in given]
+    if clash:
+        raise ConfigError(
+            f"'stance.{clash[0]}' is derived from the [device] table: set one or the other"
+        )
+    b = admittance_for_phase_margin(
+        device.k_peak_n_per_mm,
+        device.drive_bandwidth_hz,
+        device.loop_delay_ms / 1000.0 + HOLD_S,
+        device.phase_margin_deg,
+    )
+    return dataclasses.replace(stance, k_all=device.k_all_n_per_mm, admittance_b=b)
 
 
 def _check_consistency(p: ControllerParams) -> None:
@@ -252,3 +309,27 @@ def _number(section: str, key: str, value: Any) -> float | int:
             raise ConfigError(f"'{full}' must be a whole number, got {value}")
         return int(value)
     return float(value)
+
+
+def read_config_data(path: str | Path) -> dict[str, Any]:
+    """A configuration file's parsed tables, checked as ``load_config`` checks them."""
+    load_config(path)
+    return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+
+
+def dump_config(data: dict[str, Any]) -> str:
+    """TOML text for a configuration's data: top-level values, then one table per section
+    (the shapes ``params_from_dict`` reads: numbers and strings, tables one level deep)."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+            raise ConfigError(f"cannot write {v!r} into a configuration")
+        return json.dumps(v) if isinstance(v, str) else repr(v)
+
+    plain = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    tables = [
+        "\n".join([f"[{name}]", *(f"{k} = {value(v)}" for k, v in table.items())])
+        for name, table in data.items()
+        if isinstance(table, dict)
+    ]
+    return "\n\n".join(["\n".join(plain), *tables]).strip() + "\n"

@@ -152,6 +152,20 @@ class SupervisorParams:
 
 
 @dataclass(frozen=True, slots=True)
+class DeviceModel:
+    """The device as identified over the bus (``exo identify``): the ``[device]`` table of a
+    configuration. ``K_all`` and ``B`` follow from it (``firmware_py.config``)."""
+
+    k_all_n_per_mm: float  # Eq. 6's K_all: the force-displacement curve's line
+    k_peak_n_per_mm: float  # its slope at the top of the working range (the loop's stiffest)
+    slack_mm: float
+    loop_delay_ms: float  # from a command's SYNC to the encoder's answer
+    drive_bandwidth_hz: float
+    drive_damping: float
+    phase_margin_deg: float = 60.0  # what B is set for
+
+
+@dataclass(frozen=True, slots=True)
 class ControllerParams:
     """Everything one leg's controller needs; both legs share one instance."""
 
@@ -169,6 +183,9 @@ class ControllerParams:
     # Share of each IMU sample's angle error folded into the 1 kHz prediction (1: land on every
     # sample; below 1: a complementary filter, see firmware_py.core.prediction).
     imu_angle_correction: float = 1.0
+    # The identified device, when the configuration came from ``exo identify``; None: the
+    # stiffness and B as configured (Table S1's by default).
+    device: DeviceModel | None = None
 
     @property
     def amplitude_n(self) -> float:

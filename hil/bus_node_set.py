@@ -25,6 +25,7 @@ from firmware_py.canbus import plan
 from hil.nodes.base import EmulatedNode
 from hil.nodes.drive import DriveEmulator
 from hil.nodes.sensors import ImuNode, LoadCellNode
+from hil.plant.sensors import ImuSample
 from hil.rig import SIDES, Rig
 from hil.truth import TruthRecorder
 
@@ -44,8 +45,8 @@ class RigPorts:
     def drive_port(self, side: str):
         return self.rig.legs[side]  # LegWorld.drive_step is the drive's CablePort
 
-    def imu_sample(self, side: str, t: float) -> tuple[float, float, float, float]:
-        return self.rig.legs[side].imu_sample(t)
+    def imu_arrivals(self, side: str, t: float) -> list[ImuSample]:
+        return self.rig.legs[side].imu_arrivals(t)
 
     def load_cell_force(self, side: str, t: float) -> float:
         return self.rig.legs[side].load_cell_force()
@@ -60,8 +61,15 @@ class HilNodeSet(can.Listener):
         self.network = canopen.Network(bus)  # no notifier: frames are dispatched in run()
         ports = RigPorts(rig)
         drive_od = drive_od or project_eds("exo_drive.eds")
+        motor = rig.config.device.drive
         self.drives = {
-            s: DriveEmulator(plan.drive(s), drive_od, ports.drive_port(s), serial=100 + i)
+            s: DriveEmulator(
+                plan.drive(s),
+                drive_od,
+                ports.drive_port(s),
+                serial=100 + i,
+                current_limit_a=motor.current_limit_a,
+            )
             for i, s in enumerate(SIDES)
         }
         self.imus = {

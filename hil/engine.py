@@ -30,6 +30,7 @@ from firmware_py.canbus.memory_bus import MemoryBus, release_wire, wire
 from firmware_py.canbus.recording import bus_logger
 from firmware_py.core.exo import ExoController
 from firmware_py.master.app import ControllerResult, control_session
+from firmware_py.master.identify import Identification
 from firmware_py.master.runtime import ControllerMaster
 from firmware_py.params import ControllerParams
 from firmware_py.replay import stride_json
@@ -39,6 +40,8 @@ from hil.options import RunOptions, controller_params, make_rig
 from hil.rig import Rig
 
 _runs = itertools.count()
+#: a controller's session on the master's bus: what it leaves (its master, its result)
+Session = Callable[[can.BusABC], tuple]
 
 
 class EngineError(RuntimeError):
@@ -51,7 +54,7 @@ class EngineRun:
 
     master: ControllerMaster | None  # None when the boot failed
     nodes: HilNodeSet
-    result: ControllerResult
+    result: ControllerResult | Identification  # the session's: a control run's by default
     frames: int  # frames carried by the bus
     wall_s: float
 
@@ -69,9 +72,11 @@ def run_engine(
     log_path: Path | None = None,
     log: Callable[[str], None] = lambda _: None,
     prepare: Callable[[HilNodeSet], None] | None = None,
+    session: Session | None = None,
 ) -> EngineRun:
     """Boot, control for ``duration_s`` (simulated in lock-step), stop; ``bus.log`` at
-    ``log_path`` if given. ``prepare`` sees the node set before it powers on (tests)."""
+    ``log_path`` if given. ``prepare`` sees the node set before it powers on (tests);
+    ``session`` replaces the control session (``exo identify``'s excitation)."""
     channel = f"engine-{os.getpid()}-{next(_runs)}"
     medium = wire(channel)
     recorder = None
@@ -89,7 +94,10 @@ def run_engine(
     started = time.perf_counter()
     try:
         nodes.attach()  # power-on: the boot-up frames, as the HIL process sends them on start
-        master, result = control_session(master_bus, params, duration_s, realtime, log=log)
+        if session is None:
+            master, result = control_session(master_bus, params, duration_s, realtime, log=log)
+        else:
+            master, result = session(master_bus)
     finally:
         for bus in (master_bus, hil_bus, recorder):
             if bus is not None:

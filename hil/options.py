@@ -10,6 +10,7 @@ from pathlib import Path
 
 from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
 from firmware_py.params import SUBJECTS, ControllerParams
+from hil.device import resolve_device
 from hil.rig import Rig, RigConfig
 
 
@@ -32,6 +33,8 @@ class RunOptions:
     config: Path | None = None  # controller TOML; None: the emulated rig's (EMULATED_RIG_CONFIG)
     stand_s: float = 5.0  # standing still before the first step (calibration, pretension)
     cpu: int | None = None  # lock-step over processes: the CPU they share (None: the first)
+    device: str = "nominal"  # the emulated device: nominal, random (from the seed), FILE.toml
+    identify: bool = True  # identify the device over the bus first (unless config has one)
 
 
 def controller_config(opts: RunOptions) -> Path:
@@ -58,6 +61,7 @@ def rig_config(opts: RunOptions) -> RigConfig:
         seed=opts.seed,
         perturb=opts.perturb,
         stand_s=opts.stand_s,
+        device=resolve_device(opts.device, opts.seed),
     )
 
 

@@ -13,18 +13,19 @@ progression on the belt with the ankle's compliance (``plant.human``), the tread
 
 from __future__ import annotations
 
-import dataclasses
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from firmware_py.canbus import plan
 from firmware_py.params import SUBJECTS, Subject
-from hil.plant.cable import CableParams, CableState, step_cable
+from hil.device import MOUNTING_SIGN, Device, nominal_device
+from hil.plant.cable import CableState, step_cable
 from hil.plant.human import LegKinematicsTruth, Person, PersonParams
-from hil.plant.motor import MotorParams, MotorState, step_motor
-from hil.plant.sensors import ImuParams, ImuSensor, LoadCell, LoadCellParams
+from hil.plant.motor import MotorState, VelocityLoop, step_motor
+from hil.plant.sensors import ImuSample, LegImu, LoadCell
 from hil.plant.treadmill import Treadmill
 
 SIDES = ("left", "right")
@@ -44,10 +45,7 @@ class RigConfig:
     seed: int = 0
     perturb: str = "none"
     stand_s: float = 5.0
-    cable: CableParams = field(default_factory=CableParams)
-    motor: MotorParams = field(default_factory=MotorParams)
-    imu: ImuParams = field(default_factory=ImuParams)
-    load_cell: LoadCellParams = field(default_factory=LoadCellParams)
+    device: Device = field(default_factory=nominal_device)
 
     def __post_init__(self) -> None:
         if self.activity not in ACTIVITIES:
@@ -59,7 +57,7 @@ class RigConfig:
             speed=self.speed,
             slope_deg=self.slope_deg,
             mass_kg=self.subject.mass_kg,
-            lever_arm_mm=self.subject.lever_arm_mm,
+            lever_arm_mm=self.device.true_lever_arm(self.subject.lever_arm_mm),
         )
 
 
@@ -72,6 +70,22 @@ def _walk(person: Person, treadmill: Treadmill, stand_s: float, t: float, dt: fl
     person.step(t, dt, belt)
 
 
+class CommandDelay:
+    """The drive's command pipeline: the reference its velocity loop sees is the target of
+    ``delay_ms`` ago, interpolated between the 1 ms steps."""
+
+    def __init__(self, delay_ms: float) -> None:
+        self.whole = int(delay_ms)
+        self.fraction = delay_ms - self.whole
+        self._past: deque[float] = deque([0.0] * (self.whole + 2), maxlen=self.whole + 2)
+
+    def __call__(self, target: float) -> float:
+        past = self._past
+        past.append(target)
+        newer, older = past[-1 - self.whole], past[-2 - self.whole]
+        return newer + self.fraction * (older - newer)
+
+
 class LegWorld:
     """One leg's motor, cable, suit and sensors, on the person's leg."""
 
@@ -80,18 +94,22 @@ class LegWorld:
     ) -> None:
         self.side = side
         self.person = person
-        self.cable_params = dataclasses.replace(
-            config.cable, lever_arm_mm=config.subject.lever_arm_mm
-        )
-        self.motor_params = config.motor
+        device = config.device
+        self.cable_params = device.for_lever_arm(config.subject.lever_arm_mm)
+        self.motor_params = device.drive
+        self.loop = VelocityLoop.for_step(device.drive, DT)
+        self.delay = CommandDelay(device.drive.command_delay_ms)
         self.motor = MotorState()
         self.cable = CableState()
-        sign = plan.IMU_MOUNTING_SIGN[side]
-        self.shank_imu = ImuSensor(config.imu, sign, np.random.default_rng(rng.integers(1 << 31)))
-        self.foot_imu = ImuSensor(config.imu, sign, np.random.default_rng(rng.integers(1 << 31)))
-        self.load_cell = LoadCell(config.load_cell, np.random.default_rng(rng.integers(1 << 31)))
+        self.imu = LegImu(
+            device.imu, MOUNTING_SIGN[side], np.random.default_rng(rng.integers(1 << 31))
+        )
+        self.load_cell = LoadCell(
+            device.load_cell, np.random.default_rng(rng.integers(1 << 31)), DT
+        )
         self.kin = person.kinematics(side, 0.0)
         self.last_reading = 0.0
+        self._strikes_seen = 0
 
     @property
     def heel_strikes(self) -> np.ndarray:
@@ -103,36 +121,40 @@ class LegWorld:
 
     def sense(self, t: float) -> None:
         """The person moved: this leg's angles now, as the IMUs will see them."""
-        self.kin = self.person.kinematics(self.side, self.cable.force_n)
-        self.shank_imu.record(t, self.kin.shank_angle, self.kin.shank_rate)
-        self.foot_imu.record(t, self.kin.foot_pitch, self.kin.foot_rate)
+        self.kin = kin = self.person.kinematics(self.side, self.cable.force_n)
+        strikes = self.person.legs[self.side].heel_strikes
+        if len(strikes) > self._strikes_seen:
+            self._strikes_seen = len(strikes)
+            self.imu.tissue.heel_strike(strikes[-1])
+        self.imu.record(t, kin.shank_angle, kin.shank_rate, kin.foot_pitch, kin.foot_rate)
 
     def drive_step(
-        self, t: float, dt: float, speed_mm_s: float, powered: bool
+        self, t: float, dt: float, speed_mm_s: float, powered: bool, current_limit_a: float
     ) -> tuple[float, float, float]:
         """Motor and cable over ``dt``; returns (retraction mm, speed mm/s, current A)."""
         if dt > 0.0:
-            m = step_motor(
-                self.motor_params, self.motor, dt, speed_mm_s, self.cable.motor_tension_n, powered
-            )
-            if not powered and self.cable.force_n > 0.0:
+            reference = self.delay(speed_mm_s if powered else 0.0)
+            if powered:
+                m = step_motor(
+                    self.motor_params,
+                    self.loop,
+                    self.motor,
+                    dt,
+                    reference,
+                    self.cable.motor_tension_n,
+                    current_limit_a,
+                )
+            else:  # the motor is free: the cable pulls it out until its tension is gone
                 back = BACKDRIVE_MM_S_PER_N * self.cable.force_n
-                m = MotorState(-back, m.retraction_mm - back * dt, 0.0)
+                m = MotorState(-back, self.motor.retraction_mm - back * dt, 0.0, 0.0)
             self.motor = m
             self.cable = step_cable(
-                self.cable_params,
-                self.cable,
-                dt,
-                m.retraction_mm,
-                m.speed_mm_s,
-                self.kin.dorsiflexion,
+                self.cable_params, self.cable, dt, m.retraction_mm, self.kin.dorsiflexion
             )
         return self.motor.retraction_mm, self.motor.speed_mm_s, self.motor.current_a
 
-    def imu_sample(self, t: float) -> tuple[float, float, float, float]:
-        shank, shank_rate = self.shank_imu.read(t)
-        foot, foot_rate = self.foot_imu.read(t)
-        return shank, shank_rate, foot, foot_rate
+    def imu_arrivals(self, t: float) -> list[ImuSample]:
+        return self.imu.arrivals(t)
 
     def load_cell_force(self) -> float:
         """What the load cell amplifier digitises now (also kept as ``last_reading``)."""
@@ -182,6 +204,8 @@ class Rig:
         depend on the cable, so a copy of the person and the treadmill, with the same seeds,
         tells it in advance."""
         c = self.config
+        if c.gait_cycles == 0:
+            return c.stand_s  # standing only (identification)
         person = Person(c.person_params(), seed=c.seed, start_s=c.stand_s)
         treadmill = Treadmill(c.speed, c.perturb, c.gait_cycles, c.seed)
         t = 0.0

@@ -24,6 +24,7 @@ as fast (``exo bench``). Real-time runs are left to the scheduler.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import queue
@@ -39,6 +40,7 @@ import can
 import numpy as np
 
 from firmware_py.canbus.recording import bus_logger
+from hil.device import device_json
 from hil.metrics import format_report, leg_strides, summarize
 from hil.options import (
     RunOptions,
@@ -80,6 +82,8 @@ def hil_args(opts: RunOptions) -> list[str]:
         opts.perturb,
         "--stand",
         str(opts.stand_s),
+        "--device",
+        opts.device,
         "--out",
         str(opts.out_dir),
     ]
@@ -253,8 +257,29 @@ def lockstep_cpu(opts: RunOptions) -> int | None:
     return opts.cpu if opts.cpu is not None else usable_cpus()[0]
 
 
+class RunError(RuntimeError):
+    """A run that could not start (its identification failed), with the reason."""
+
+
+def identify_first(opts: RunOptions) -> tuple[RunOptions, dict | None]:
+    """Identify the device over the bus, unless told not to or the configuration already has
+    a ``[device]`` table: the run's controller then loads ``OUT/identified.toml``."""
+    from hil.identify import identify_device
+
+    if not opts.identify or controller_params(opts).device is not None:
+        return opts, None
+    path = opts.out_dir / "identified.toml"
+    report = identify_device(opts, path)
+    (opts.out_dir / "identification.json").write_text(json.dumps(report, indent=1) + "\n")
+    print(report["summary"])
+    if report["fault"]:
+        raise RunError(f"identification failed: {report['fault']}")
+    return dataclasses.replace(opts, config=path), report
+
+
 def run_job(opts: RunOptions) -> dict:
     opts.out_dir.mkdir(parents=True, exist_ok=True)
+    opts, identification = identify_first(opts)
     rig = make_rig(opts)  # the controller's duration and the report's description
     duration = rig.end_s
     started = time.perf_counter()
@@ -279,6 +304,8 @@ def run_job(opts: RunOptions) -> dict:
     ctrl = dict(np.load(opts.out_dir / "controller.npz"))
     truth = dict(np.load(opts.out_dir / "hil.npz"))
     metrics = collect_metrics(opts, ctrl, truth, rig.description, wall, transport)
+    metrics["device"] = device_json(rig.config.device, rig.config.subject.lever_arm_mm)
+    metrics["identification"] = identification
     (opts.out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
     plot_run(opts, ctrl, truth)
     return metrics

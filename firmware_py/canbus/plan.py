@@ -30,7 +30,9 @@ import math
 from dataclasses import dataclass, field
 
 CONTROL_RATE_HZ = 1000
-IMU_SYNC_DIVIDER = 10  # IMU TPDOs on every 10th SYNC: 100 Hz
+IMU_RATE_HZ = 100  # the IMUs' own clock: their TPDOs are event-driven, one per sample
+IMU_INHIBIT_MS = 5  # bounds an IMU node's TPDO rate at twice its sample rate
+TELEMETRY_SYNC_DIVIDER = 10  # the controller's telemetry on every 10th SYNC: 100 Hz
 HEARTBEAT_MS = 100
 EMCY_INHIBIT_MS = 100
 CONTROLWORD_INHIBIT_MS = 10
@@ -276,8 +278,8 @@ PDOS: tuple[Pdo, ...] = (
             imu(s).name,
             ("controller",),
             _imu_fields(s),
-            "sync",
-            every_n_sync=IMU_SYNC_DIVIDER,
+            "event",
+            inhibit_ms=IMU_INHIBIT_MS,
             pdo_number={imu(s).name: 1},
         )
         for s in ("left", "right")
@@ -302,7 +304,7 @@ PDOS: tuple[Pdo, ...] = (
         (),
         _telemetry_fields("left"),
         "sync",
-        every_n_sync=IMU_SYNC_DIVIDER,
+        every_n_sync=TELEMETRY_SYNC_DIVIDER,
         pdo_number={"controller": 2},
     ),
     Pdo(
@@ -312,7 +314,7 @@ PDOS: tuple[Pdo, ...] = (
         (),
         _telemetry_fields("right"),
         "sync",
-        every_n_sync=IMU_SYNC_DIVIDER,
+        every_n_sync=TELEMETRY_SYNC_DIVIDER,
         pdo_number={"controller": 3},
     ),
     Pdo(

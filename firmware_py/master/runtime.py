@@ -2,13 +2,14 @@
 
 **Why one loop, not Data File S2's three threads.** The paper's controller shares variables
 between an IMU thread (100 Hz), a load-cell thread and a control thread (1 kHz). On CANopen the
-SYNC already is that schedule: every SYNC the drives and the load-cell amplifier sample and send
-their TPDOs, and every 10th SYNC the IMU nodes do. So the master sends the SYNC, collects the
-cycle's TPDOs, feeds the IMU samples to the gait tracker (the IMU thread's work) and the
-feedback to the control law (the control thread's), and answers with the command RPDO before
-the next SYNC. One thread, no locks, and the same code runs in lock-step (the next SYNC goes
-out as soon as the cycle is done, and simulated time is the SYNC count) and in real time (the
-SYNC goes out on the wall clock and late TPDOs are missed deadlines).
+SYNC already is most of that schedule: every SYNC the drives and the load-cell amplifier sample
+and send their TPDOs; the IMU nodes send each sample as it arrives, on their own clock. So the
+master sends the SYNC, collects the cycle's TPDOs, feeds any IMU sample that came to the gait
+tracker (the IMU thread's work) and the feedback to the control law (the control thread's), and
+answers with the command RPDO before the next SYNC. One thread, no locks, and the same code
+runs in lock-step (the next SYNC goes out as soon as the cycle is done, and simulated time is
+the SYNC count) and in real time (the SYNC goes out on the wall clock and late TPDOs are
+missed deadlines).
 
 Supervision each cycle: heartbeat loss (simulated time), a node's boot-up frame mid-run, EMCY,
 a drive statusword outside Operation enabled, a TPDO missing beyond its deadline. Any of them
@@ -348,12 +349,16 @@ class ControllerMaster:
         else:  # standing calibration first: hold the cables where they are
             commands = {s: HOLD_BEFORE_CALIBRATION for s in SIDES}
         self._send_commands(commands)
-        self.trace.record(self.t, self.exo, feedback, commands)
-        if self.sync_count % plan.IMU_SYNC_DIVIDER == 0:
-            self._send_telemetry(commands)
-        self._send_profiles()
+        self._report(feedback, commands)
         if self.sync_count % plan.HEARTBEAT_MS == 0:
             self._send(0x700 + plan.CONTROLLER.node_id, b"\x05")
+
+    def _report(self, feedback: dict[str, DriveFeedback], commands: dict[str, LegCommand]) -> None:
+        """The cycle's record and the controller's own frames: telemetry, profile updates."""
+        self.trace.record(self.t, self.exo, feedback, commands)
+        if self.sync_count % plan.TELEMETRY_SYNC_DIVIDER == 0:
+            self._send_telemetry(commands)
+        self._send_profiles()
 
     def _send_commands(self, commands: dict[str, LegCommand]) -> None:
         counts = self.scaling.counts

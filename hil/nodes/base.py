@@ -83,6 +83,7 @@ class _PdoConfig:
     # RPDO: (index, subindex, offset, bytes, plain); plain objects are written straight into
     # the dictionary (see EmulatedNode._apply_rpdo)
     writes: tuple[tuple[int, int, int, int, bool], ...] = ()
+    inhibit_s: float = 0.0  # TPDO: the least time between two frames (0x18xx sub 3)
     #: a cyclic synchronous TPDO (types 1-240) goes out every n-th SYNC; 0: not cyclic
     every_n_sync: int = field(init=False)
 
@@ -125,6 +126,10 @@ class EmulatedNode:
         self._tpdos: list[_PdoConfig] | None = None
         self._pending: dict[int, bytes] = {}
         self._sync_count = 0
+        # event-driven TPDOs (types 254, 255): asked for by the device, sent at the first SYNC
+        # period their inhibit time allows; COB-ID -> the time each last went out
+        self._events_due = False
+        self._event_sent: dict[int, float] = {}
         # node id -> (consumer time, ms; the node's clock_ms when its heartbeat was last seen)
         self._consumed: dict[int, tuple[int, int]] = {}
         self.heartbeat_lost: set[int] = set()
@@ -167,6 +172,8 @@ class EmulatedNode:
         self._invalidate_config()
         self._pending.clear()
         self._consumed.clear()
+        self._events_due = False
+        self._event_sent.clear()
         self.clear_heartbeat_loss()
         self.device_reset(application)
 
@@ -213,6 +220,28 @@ class EmulatedNode:
                 every = cfg.every_n_sync
                 if every and count % every == 0:
                     self._send(cfg.cob_id, self._sample_tpdo(cfg))
+            if self._events_due:
+                self._send_events(t, tpdos)
+
+    def request_event_tpdos(self) -> None:
+        """The device has a new value for its event-driven TPDOs (CiA 301 types 254 and 255:
+        "the event is device-specific"): they go out in this SYNC period, or as soon as their
+        inhibit time has passed, with the values current then."""
+        self._events_due = True
+
+    def _send_events(self, t: float, tpdos: list[_PdoConfig]) -> None:
+        held = False
+        sent = self._event_sent
+        for cfg in tpdos:
+            if cfg.synchronous:
+                continue
+            last = sent.get(cfg.cob_id)
+            if last is not None and t - last < cfg.inhibit_s - 1e-9:
+                held = True
+                continue
+            sent[cfg.cob_id] = t
+            self._send(cfg.cob_id, self._sample_tpdo(cfg))
+        self._events_due = held
 
     @property
     def clock_ms(self) -> int:
@@ -338,12 +367,16 @@ class EmulatedNode:
                 for s in range(1, self._u8(mapping + i, 0) + 1):
                     raw = self._u32(mapping + i, s)
                     entries.append((raw >> 16, (raw >> 8) & 0xFF, (raw & 0xFF) // 8))
+                inhibit = 0.0
+                if target == "t" and self._has(comm + i, 3):
+                    inhibit = self._u16(comm + i, 3) * 1e-4  # 100 us units
                 cfg = _PdoConfig(
                     cob & 0x7FF,
                     self._u8(comm + i, 2),
                     entries,
                     length=sum(e[2] for e in entries),
                     writes=self._compile_writes(entries) if target == "r" else (),
+                    inhibit_s=inhibit,
                 )
                 if target == "r":
                     self._rpdos[cfg.cob_id] = cfg
@@ -433,6 +466,15 @@ class EmulatedNode:
 
     def _u8(self, index: int, subindex: int) -> int:
         return self.raw(index, subindex)[0]
+
+    def _u16(self, index: int, subindex: int) -> int:
+        return int.from_bytes(self.raw(index, subindex)[:2].ljust(2, b"\0"), "little")
+
+    def _has(self, index: int, subindex: int) -> bool:
+        try:
+            return self.node.object_dictionary.get_variable(index, subindex) is not None
+        except (KeyError, TypeError):
+            return False
 
     def _u32(self, index: int, subindex: int) -> int:
         raw = self.raw(index, subindex)

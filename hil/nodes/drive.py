@@ -43,14 +43,15 @@ class CablePort(Protocol):
     """The physics behind a drive: move the cable, report where it is."""
 
     def drive_step(
-        self, t: float, dt: float, speed_mm_s: float, powered: bool
+        self, t: float, dt: float, speed_mm_s: float, powered: bool, current_limit_a: float
     ) -> tuple[float, float, float]:
         """Advance to ``t``; returns (retraction mm, speed mm/s, motor current A)."""
         ...
 
 
 class DriveEmulator(EmulatedNode):
-    WATCHED_OBJECTS = frozenset({0x6040, 0x6060})  # controlword, modes of operation
+    # controlword, modes of operation, max current, motor rated current
+    WATCHED_OBJECTS = frozenset({0x6040, 0x6060, 0x6073, 0x6075})
 
     def __init__(
         self,
@@ -59,6 +60,8 @@ class DriveEmulator(EmulatedNode):
         port: CablePort,
         scaling: DriveScaling | None = None,
         serial: int = 1,
+        rated_current_a: float = 4.0,
+        current_limit_a: float = 7.0,
     ) -> None:
         super().__init__(spec, od, serial)
         self.port = port
@@ -66,6 +69,10 @@ class DriveEmulator(EmulatedNode):
         self.state = State.NOT_READY_TO_SWITCH_ON
         self.velocity_demand = 0.0  # counts/s after the profile ramp
         self.current_a = 0.0
+        # the drive's stored motor settings (its flash): 0x6075 in mA, 0x6073 per mille of it
+        self._stored_rated_ma = round(1000.0 * rated_current_a)
+        self._stored_max_permille = round(1000.0 * current_limit_a / rated_current_a)
+        self.current_limit_a = current_limit_a
         self._controlword = 0
         self._last_t: float | None = None
         self.device_reset(application=True)
@@ -79,6 +86,9 @@ class DriveEmulator(EmulatedNode):
             self._store_i8(0x6061, 0)
             self._store(0x603F, 0, b"\0\0")
             self._store(0x1001, 0, b"\0")
+            self._store(0x6075, 0, U32.pack(self._stored_rated_ma))
+            self._store(0x6073, 0, struct.pack("<H", self._stored_max_permille))
+            self._update_current_limit()
             self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
 
@@ -94,6 +104,14 @@ class DriveEmulator(EmulatedNode):
             self._set_state(new)
         elif index == 0x6060:
             self._store(0x6061, 0, bytes(data))
+        else:
+            self._update_current_limit()
+
+    def _update_current_limit(self) -> None:
+        """CiA 402: 0x6073 is the largest current, per mille of the rated current 0x6075."""
+        rated_ma = U32.unpack(self.raw(0x6075, 0))[0]
+        permille = struct.unpack("<H", self.raw(0x6073, 0))[0]
+        self.current_limit_a = rated_ma * permille * 1e-6
 
     @property
     def _quick_stop_option(self) -> int:
@@ -158,7 +176,7 @@ class DriveEmulator(EmulatedNode):
 
     def _measure(self, dt: float, powered: bool) -> tuple[float, float, float]:
         speed_mm_s = self.scaling.mm(self.velocity_demand)
-        return self.port.drive_step(self.t, dt, speed_mm_s, powered)
+        return self.port.drive_step(self.t, dt, speed_mm_s, powered, self.current_limit_a)
 
     def _publish(self, x_mm: float, v_mm_s: float, current_a: float) -> None:
         s = self.scaling

@@ -1,7 +1,8 @@
 """The sensor nodes: one IMU node per leg (shank and foot), one two-channel load-cell amplifier.
 
 Both sample the rig at their own rates and publish into their dictionaries; their TPDOs (sent by
-the PDO engine of ``hil.nodes.base``) carry the latest sample, as a real node's would.
+the PDO engine of ``hil.nodes.base``) carry the latest sample, as a real node's would: the load
+cell's on every SYNC, the IMUs' as their samples arrive.
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ from typing import Protocol
 
 from firmware_py.canbus import plan
 from hil.nodes.base import EmulatedNode
+from hil.plant.sensors import ImuSample
 
 
 class ImuPort(Protocol):
-    def imu_sample(self, side: str, t: float) -> tuple[float, float, float, float]:
-        """(shank pitch deg, shank rate deg/s, foot pitch deg, foot rate deg/s), sensor frame."""
+    def imu_arrivals(self, side: str, t: float) -> list[ImuSample]:
+        """The leg's IMU samples that have reached the bus by ``t`` (sensor frame), in order."""
         ...
 
 
@@ -31,38 +33,29 @@ def _i16(value: float, scale: float) -> bytes:
 
 
 class ImuNode(EmulatedNode):
-    """A leg's two IMUs at 100 Hz, sampled on the SYNC that their TPDO goes out on.
+    """A leg's two IMUs on their own 100 Hz clock (``hil.plant.sensors.LegImu``).
 
-    The node uses the SYNC as its sampling trigger (every ``sample_every`` SYNCs, the TPDO's
-    transmission type), so a sample is no older on the bus than the IMU's own latency; a node
-    sampling on its own clock would add up to one IMU period of staleness on top.
+    A sample goes out as it arrives, in an event-driven TPDO (transmission type 255), in the
+    SYNC period it reaches the bus: the node does not sample on the SYNC, so the controller sees
+    the IMU's own clock, drift, latency, jitter and dropped samples, as it would on a real bus.
     """
 
-    def __init__(
-        self,
-        spec: plan.Node,
-        od: str | Path,
-        port: ImuPort,
-        serial: int = 1,
-        sample_every: int = plan.IMU_SYNC_DIVIDER,
-    ) -> None:
+    def __init__(self, spec: plan.Node, od: str | Path, port: ImuPort, serial: int = 1) -> None:
         super().__init__(spec, od, serial)
         assert spec.side is not None
         self.side = spec.side
         self.port = port
-        self.sample_every = sample_every
         self.samples = 0
 
     def device_step(self, t: float) -> None:
-        if (self._sync_count + 1) % self.sample_every:
-            return  # this SYNC sends no IMU TPDO
-        shank, shank_rate, foot, foot_rate = self.port.imu_sample(self.side, t)
-        self._store(0x2100, 1, _i16(shank, plan.IMU_ANGLE_SCALE))
-        self._store(0x2100, 2, _i16(shank_rate, plan.IMU_RATE_SCALE))
-        self._store(0x2101, 1, _i16(foot, plan.IMU_ANGLE_SCALE))
-        self._store(0x2101, 2, _i16(foot_rate, plan.IMU_RATE_SCALE))
-        self.samples = (self.samples + 1) & 0xFFFF
-        self._store(0x2102, 0, struct.pack("<H", self.samples))
+        for sample in self.port.imu_arrivals(self.side, t):
+            self._store(0x2100, 1, _i16(sample.shank, plan.IMU_ANGLE_SCALE))
+            self._store(0x2100, 2, _i16(sample.shank_rate, plan.IMU_RATE_SCALE))
+            self._store(0x2101, 1, _i16(sample.foot, plan.IMU_ANGLE_SCALE))
+            self._store(0x2101, 2, _i16(sample.foot_rate, plan.IMU_RATE_SCALE))
+            self.samples = (self.samples + 1) & 0xFFFF
+            self._store(0x2102, 0, struct.pack("<H", self.samples))
+            self.request_event_tpdos()
 
 
 class LoadCellNode(EmulatedNode):

@@ -14,9 +14,10 @@ and stride time change with it.
 stance is a spring of quasi-stiffness ``k_ankle`` (N m/deg per kg of body mass): the assistive
 torque ``F r`` plantarflexes it by ``F r / k`` degrees, which lowers the forefoot (the shank,
 carried by the body's progression, is left as it is). The smaller dorsiflexion feeds back into
-the cable's stretch: the loop is closed. Table 1 of the paper reports the ankle's range shrinking
-by a few degrees with assistance; 0.08 N m/deg/kg (about 6 N m/deg at 74 kg) gives 1.9 deg at
-15 % BW.
+the cable's stretch: the loop is closed. The foot turns with the yield, so its rate is in the
+foot's pitch rate too (what its gyroscope measures). Table 1 of the paper reports the ankle's
+range shrinking by a few degrees with assistance; 0.08 N m/deg/kg (about 6 N m/deg at 74 kg)
+gives 1.9 deg at 15 % BW.
 """
 
 from __future__ import annotations
@@ -114,6 +115,7 @@ class Person:
         self.belt_speed = params.speed
         self._shapes: dict[int, GaitShape] = {}
         self.k_ankle = params.k_ankle_nm_per_deg_kg * params.mass_kg  # N m/deg
+        self._yield = {side: (0.0, 0.0, 0.0) for side in self.legs}  # (t, deg, deg/s)
 
     def shape(self) -> GaitShape:
         key = round(self.walking_speed / SPEED_QUANTUM)
@@ -138,6 +140,14 @@ class Person:
         ratio = belt_speed / self.walking_speed if self.walking_speed > 0 else 1.0
         for leg in self.legs.values():
             leg.step(t, dt, shape, ratio)
+
+    def _yield_rate(self, side: str, yield_deg: float) -> float:
+        """The yield's rate (deg/s): the foot turns with it, so its gyroscope sees it too."""
+        last_t, last_yield, rate = self._yield[side]
+        if self.t > last_t:
+            rate = (yield_deg - last_yield) / (self.t - last_t)
+            self._yield[side] = (self.t, yield_deg, rate)
+        return rate
 
     def kinematics(self, side: str, force_n: float) -> LegKinematicsTruth:
         """The leg's angles now, the ankle yielding to the cable force in stance."""
@@ -165,7 +175,7 @@ class Person:
             shank_angle=shank,
             shank_rate=shank_rate,
             foot_pitch=foot - yield_deg,
-            foot_rate=foot_rate,
+            foot_rate=foot_rate - self._yield_rate(side, yield_deg),
             ankle_moment=moment,
             in_stance=stance,
         )

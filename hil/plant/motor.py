@@ -7,21 +7,28 @@ check them against yours; ``MotorParams`` holds them all):
 
 * no-load speed 17 800 rpm, speed constant 742 rpm/V, torque constant 12.9 mNm/A;
 * terminal resistance 0.484 ohm, so stall current 49.6 A and stall torque 638 mNm, and a
-  speed/torque gradient of 27.8 rpm/mNm (``tests/test_plant.py`` checks the set against the
-  relations every DC motor's data obey: k_T k_n = 30000/pi, gradient = R / k_T^2);
-* the drive limits the current to ``current_limit_a``; gearhead efficiency 0.7, reduction 66;
+  speed/torque gradient of 27.8 rpm/mNm;
+* rotor inertia about 8.9 g cm^2, the gearhead's about 0.5 g cm^2 at its input: through 66:1 on
+  a 20 mm pulley that is ``J N^2 / r^2``, about 10 kg moved with the cable;
+* gearhead efficiency about 0.7 (three stages) and a backlash of about 1 deg at the output
+  (the backlash is part of the cable's lost motion, ``hil.plant.cable``);
 * encoder 1024 counts per turn, 4096 quadrature increments (``DriveScaling``).
 
-The drive closes its velocity loop with a finite bandwidth: the motor speed follows the command
-through a first-order lag, cannot exceed the speed the speed/torque line leaves at the present
-load, and with the current at its limit the motor cannot accelerate against the cable: that
-maximum speed is what the paper blames for its early-stance error in running.
+**The velocity loop.** The drive's loop makes the speed follow its reference (the profiled
+target velocity, after the drive's own command delay) as a second-order system of natural
+frequency ``w_n`` and damping ``zeta``: ``v'' = w_n^2 (v_ref - v) - 2 zeta w_n v'``, stepped
+exactly (the transition matrix of the 1 ms step is computed once). The acceleration costs
+current: ``i = (J a_motor + tau_load) / k_T``, with the load's torque through the gearhead
+(divided by its efficiency when the motor pulls, multiplied when the cable pulls it back). At the
+drive's current limit (Elmo's 0x6073 of 0x6075) the motor cannot accelerate any faster: in a
+fast push-off, that and the speed/torque line are what the paper blames for its early-stance
+error in running.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 
@@ -33,15 +40,34 @@ class MotorParams:
     torque_constant_mnm_per_a: float = 12.9
     terminal_resistance_ohm: float = 0.484
     speed_torque_gradient_rpm_per_mnm: float = 27.8
-    current_limit_a: float = 10.0
+    rotor_inertia_gcm2: float = 9.4  # rotor and gearhead, at the motor shaft
     gear_ratio: float = 66.0
     gear_efficiency: float = 0.7
     pulley_radius_mm: float = 20.0
-    velocity_bandwidth_hz: float = 40.0  # the drive's speed loop
+    velocity_bandwidth_hz: float = 27.5  # -3 dB bandwidth of the closed velocity loop
+    velocity_damping: float = 0.75
+    command_delay_ms: float = 1.0  # from the target velocity to the loop's reference
+    #: set by the drive from its dictionary (0x6073 per mille of 0x6075); this is the fallback
+    current_limit_a: float = 7.0
+    natural_frequency_rad_s: float = field(init=False)
 
-    def motor_torque_mnm(self, tension_n: float) -> float:
+    def __post_init__(self) -> None:
+        # the natural frequency that puts the second-order loop's -3 dB point at the bandwidth
+        z2 = self.velocity_damping**2
+        ratio = math.sqrt(1.0 - 2.0 * z2 + math.sqrt(4.0 * z2 * z2 - 4.0 * z2 + 2.0))
+        w_bw = 2.0 * math.pi * self.velocity_bandwidth_hz
+        object.__setattr__(self, "natural_frequency_rad_s", w_bw / ratio)
+
+    @property
+    def reflected_mass_kg(self) -> float:
+        """The rotor and gear inertia as a mass moving with the cable: J N^2 / r^2."""
+        j = self.rotor_inertia_gcm2 * 1e-7  # kg m^2
+        return j * self.gear_ratio**2 / (self.pulley_radius_mm * 1e-3) ** 2
+
+    def motor_torque_mnm(self, tension_n: float, pulling: bool = True) -> float:
         """Motor torque that holds a cable tension at the pulley (through the gearhead)."""
-        return tension_n * self.pulley_radius_mm / (self.gear_ratio * self.gear_efficiency)
+        at_output = tension_n * self.pulley_radius_mm / self.gear_ratio
+        return at_output / self.gear_efficiency if pulling else at_output * self.gear_efficiency
 
     def cable_speed_mm_s(self, motor_rpm: float) -> float:
         return motor_rpm / self.gear_ratio * 2.0 * math.pi / 60.0 * self.pulley_radius_mm
@@ -59,27 +85,67 @@ class MotorState(NamedTuple):
     speed_mm_s: float = 0.0  # cable speed at the pulley, retraction positive
     retraction_mm: float = 0.0
     current_a: float = 0.0
+    acceleration_mm_s2: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class VelocityLoop:
+    """The exact 1-step discretisation of the second-order loop for one ``dt``: the state
+    ``(v, a)`` maps to ``(f_vv v + f_va a + g_v v_ref, f_av v + f_aa a + g_a v_ref)``."""
+
+    f_vv: float
+    f_va: float
+    f_av: float
+    f_aa: float
+    g_v: float
+    g_a: float
+
+    @classmethod
+    def for_step(cls, p: MotorParams, dt: float) -> VelocityLoop:
+        w, z = p.natural_frequency_rad_s, p.velocity_damping
+        # x' = A x + b v_ref, A = [[0, 1], [-w^2, -2 z w]], b = [0, w^2]: exp(A dt) by its
+        # Taylor series (w dt < 1.5 at the bandwidths allowed: 30 terms are exact to rounding)
+        a = ((0.0, 1.0), (-w * w, -2.0 * z * w))
+        phi = [[1.0, 0.0], [0.0, 1.0]]
+        term = [[1.0, 0.0], [0.0, 1.0]]
+        for k in range(1, 30):
+            term = [
+                [sum(term[i][m] * a[m][j] for m in range(2)) * dt / k for j in range(2)]
+                for i in range(2)
+            ]
+            phi = [[phi[i][j] + term[i][j] for j in range(2)] for i in range(2)]
+        # the steady state of a constant v_ref is (v_ref, 0): g = (I - phi) (1, 0)
+        return cls(phi[0][0], phi[0][1], phi[1][0], phi[1][1], 1.0 - phi[0][0], -phi[1][0])
 
 
 def step_motor(
     p: MotorParams,
+    loop: VelocityLoop,
     s: MotorState,
     dt: float,
-    speed_command_mm_s: float,
+    reference_mm_s: float,
     motor_tension_n: float,
-    powered: bool,
+    current_limit_a: float,
 ) -> MotorState:
-    """Advance the motor by ``dt``. Unpowered, the motor is free: the cable pulls it out
-    until its tension is gone (a backdrivable gearhead), which the caller models as slack."""
-    if not powered:
-        return MotorState(0.0, s.retraction_mm, 0.0)
-    limit = p.max_cable_speed_mm_s(motor_tension_n, speed_command_mm_s >= 0.0)
-    target = max(-limit, min(limit, speed_command_mm_s))
-    torque = p.motor_torque_mnm(motor_tension_n)
-    current = torque / p.torque_constant_mnm_per_a
-    if current > p.current_limit_a and target > s.speed_mm_s:
-        target = min(s.speed_mm_s, target)  # no torque left to accelerate the winding
-    alpha = 1.0 - math.exp(-2.0 * math.pi * p.velocity_bandwidth_hz * dt)
-    speed = s.speed_mm_s + alpha * (target - s.speed_mm_s)
-    x = s.retraction_mm + 0.5 * (s.speed_mm_s + speed) * dt
-    return MotorState(speed, x, min(current, p.current_limit_a))
+    """Advance the powered motor by ``dt`` towards the loop's reference speed."""
+    limit = p.max_cable_speed_mm_s(motor_tension_n, reference_mm_s >= 0.0)
+    reference = max(-limit, min(limit, reference_mm_s))
+    v, a = s.speed_mm_s, s.acceleration_mm_s2
+    v_new = loop.f_vv * v + loop.f_va * a + loop.g_v * reference
+    a_new = loop.f_av * v + loop.f_aa * a + loop.g_a * reference
+    # the current for this step's mean acceleration and the load
+    mass = p.reflected_mass_kg
+    load_torque = p.motor_torque_mnm(motor_tension_n, pulling=v_new >= 0.0)
+    force_per_ma = p.torque_constant_mnm_per_a * p.gear_ratio / p.pulley_radius_mm  # N per A
+    accel = (v_new - v) / dt  # mm/s^2
+    current = (mass * accel * 1e-3) / force_per_ma + load_torque / p.torque_constant_mnm_per_a
+    if abs(current) > current_limit_a:
+        # saturated: the acceleration the remaining current gives, and the loop's state with it
+        sign = 1.0 if current > 0 else -1.0
+        spare = sign * current_limit_a - load_torque / p.torque_constant_mnm_per_a
+        accel = spare * force_per_ma / mass * 1e3
+        v_new, a_new = v + accel * dt, accel
+        current = sign * current_limit_a
+    v_new = max(-limit, min(limit, v_new))
+    x = s.retraction_mm + 0.5 * (v + v_new) * dt
+    return MotorState(v_new, x, current, a_new)

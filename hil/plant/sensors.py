@@ -1,22 +1,29 @@
 """The sensors as the hardware delivers them: IMUs over a wireless link, heel load cells.
 
-* **IMU** (Xsens Awinda class): sagittal pitch and pitch rate at 100 Hz, in the sensor's frame
-  (mounting sign and a mounting offset, which the controller's standing calibration removes),
-  with white noise on both, a constant gyroscope bias, and the latency of the wireless link
-  (a sample reaches the bus ``latency_s`` after the motion it shows).
-* **Load cell** (Futek LSB205 with its amplifier): the cable tension at the heel with white
-  noise and a zero offset, sampled at 1 kHz.
+* **IMU** (Xsens Awinda class): sagittal pitch and pitch rate, in the sensor's frame (mounting
+  sign and a mounting offset, which the controller's standing calibration removes), sampled on
+  the IMU's **own** 100 Hz clock, which drifts against the controller's (up to +-200 ppm) and
+  starts at an arbitrary phase. Each sample reaches the bus a latency after the motion it shows,
+  with jitter, and now and then not at all (a lost radio packet). White noise on both channels,
+  a gyroscope bias that wanders (a random walk), and on the shank the soft tissue's wobble after
+  each heel strike: a damped oscillation of the sensor against the bone, in the angle and in its
+  rate.
+* **Load cell** (Futek LSB205 with its amplifier): the cable tension at the heel through the
+  amplifier's first-order low-pass, with a gain error, a zero offset that drifts, and white
+  noise, sampled at 1 kHz.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 NOISE_BLOCK = 1024
-HISTORY_TRIM = 64  # motion samples kept before the ones older than the latency are dropped
+HISTORY_S = 0.1  # motion kept beyond the latency (the sample looked up is never older)
 
 
 class NormalStream:
@@ -29,71 +36,184 @@ class NormalStream:
         self._block: list[float] = []
         self._next = 0
 
+    def _fill(self) -> list[float]:
+        return self.rng.standard_normal(NOISE_BLOCK).tolist()
+
     def __call__(self) -> float:
         i = self._next
         if i == len(self._block):
-            self._block = self.rng.standard_normal(NOISE_BLOCK).tolist()
+            self._block = self._fill()
             i = 0
         self._next = i + 1
         return self._block[i]
 
 
+class UniformStream(NormalStream):
+    """Uniform draws on [0, 1), in blocks the same way."""
+
+    def _fill(self) -> list[float]:
+        return self.rng.random(NOISE_BLOCK).tolist()
+
+
 @dataclass(frozen=True, slots=True)
 class ImuParams:
-    angle_noise_deg: float = 0.15
+    period_s: float = 0.010  # 100 Hz
+    clock_drift_ppm: float = 0.0  # the IMU's clock against true time
+    latency_s: float = 0.019  # from the motion to the frame on the bus
+    jitter_s: float = 0.002  # +- uniform, per sample
+    drop_fraction: float = 0.005
+    angle_noise_deg: float = 0.3
     rate_noise_dps: float = 1.0
-    rate_bias_dps: float = 0.3
+    rate_bias_dps: float = 0.3  # standard deviation of the bias at power-up
+    bias_walk_dps_per_sqrt_s: float = 0.03
     mounting_offset_deg: float = 3.0  # standard deviation of the mounting offset
-    latency_s: float = 0.010
+    soft_tissue_deg: float = 1.25  # shank only: the wobble's amplitude after a heel strike
+    soft_tissue_hz: float = 14.0
+    soft_tissue_damping: float = 0.3
 
 
 @dataclass(frozen=True, slots=True)
 class LoadCellParams:
     noise_n: float = 0.3
     offset_n: float = 1.5
+    gain_error: float = 0.0  # reading = (1 + gain_error) * force
+    lowpass_hz: float = 300.0  # the amplifier's first-order filter
+    zero_drift_n_per_min: float = 0.0
 
 
-class ImuSensor:
-    """One IMU on one segment."""
+class ImuSample(NamedTuple):
+    """One sample as it leaves the radio: its channels in the sensor frame, and when it
+    arrives on the bus (true time, s)."""
+
+    arrival_s: float
+    shank: float
+    shank_rate: float
+    foot: float
+    foot_rate: float
+
+
+class SegmentSensor:
+    """One IMU's errors on one segment: mounting, noise, the wandering gyro bias."""
 
     def __init__(self, params: ImuParams, sign: float, rng: np.random.Generator) -> None:
         self.params = params
         self.sign = sign
-        self.rng = rng
         self.offset = params.mounting_offset_deg * float(rng.standard_normal())
-        self.bias = params.rate_bias_dps * float(rng.choice((-1.0, 1.0)))
+        self.bias = params.rate_bias_dps * float(rng.standard_normal())
         self.noise = NormalStream(rng)
-        self._history: deque[tuple[float, float, float]] = deque()
+        self._walk = params.bias_walk_dps_per_sqrt_s * math.sqrt(params.period_s)
 
-    def record(self, t: float, angle: float, rate: float) -> None:
-        """The segment's true motion at ``t`` (called every millisecond)."""
-        history = self._history
-        history.append((t, angle, rate))
-        if len(history) > HISTORY_TRIM:  # now and then, not every millisecond
-            horizon = t - self.params.latency_s - 0.01
-            while len(history) > 2 and history[1][0] <= horizon:
-                history.popleft()
-
-    def read(self, t: float) -> tuple[float, float]:
-        """(pitch, rate) in the sensor frame as it arrives at ``t``: the motion of
-        ``t - latency``, with noise."""
-        target = t - self.params.latency_s
-        sample = self._history[0]  # older than anything kept: the oldest
-        for entry in reversed(self._history):  # the newest motion no later than the target
-            if entry[0] <= target:
-                sample = entry
-                break
-        _, angle, rate = sample
+    def measure(self, angle: float, rate: float) -> tuple[float, float]:
         p = self.params
+        self.bias += self._walk * self.noise()
         pitch = self.sign * angle + self.offset + p.angle_noise_deg * self.noise()
-        rate = self.sign * rate + self.bias + p.rate_noise_dps * self.noise()
-        return pitch, rate
+        return pitch, self.sign * rate + self.bias + p.rate_noise_dps * self.noise()
+
+
+class SoftTissue:
+    """The shank sensor's wobble against the bone after each heel strike: ``A e^(-zeta w t)
+    sin(w_d t)``, its amplitude varied stride to stride (+-30 %)."""
+
+    def __init__(self, params: ImuParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.rng = rng
+        w = 2.0 * math.pi * params.soft_tissue_hz
+        self.decay = params.soft_tissue_damping * w
+        self.w_d = w * math.sqrt(1.0 - params.soft_tissue_damping**2)
+        self._strike: float | None = None
+        self._amplitude = 0.0
+
+    def heel_strike(self, t: float) -> None:
+        self._strike = t
+        scale = 1.0 + 0.3 * (2.0 * float(self.rng.random()) - 1.0)
+        self._amplitude = self.params.soft_tissue_deg * scale
+
+    def at(self, t: float) -> tuple[float, float]:
+        """(angle deg, rate deg/s) of the wobble at ``t``."""
+        if self._strike is None or t < self._strike:
+            return 0.0, 0.0
+        tau = t - self._strike
+        if tau * self.decay > 8.0:
+            return 0.0, 0.0  # below 0.04 % of its amplitude
+        envelope = self._amplitude * math.exp(-self.decay * tau)
+        s, c = math.sin(self.w_d * tau), math.cos(self.w_d * tau)
+        return envelope * s, envelope * (self.w_d * c - self.decay * s)
+
+
+class LegImu:
+    """A leg's IMU node's sensors: the shank and foot IMUs on one clock and one radio.
+
+    ``record`` takes the true motion every millisecond; ``arrivals(t)`` returns the samples that
+    have reached the bus by ``t``, in order."""
+
+    def __init__(self, params: ImuParams, sign: float, rng: np.random.Generator) -> None:
+        self.params = params
+        self.shank = SegmentSensor(params, sign, np.random.default_rng(rng.integers(1 << 31)))
+        self.foot = SegmentSensor(params, sign, np.random.default_rng(rng.integers(1 << 31)))
+        self.tissue = SoftTissue(params, np.random.default_rng(rng.integers(1 << 31)))
+        self._rng = np.random.default_rng(rng.integers(1 << 31))
+        self._uniform = UniformStream(self._rng)  # drops and jitter
+        self.period = params.period_s * (1.0 + params.clock_drift_ppm * 1e-6)
+        self._next_tick = self.period * float(self._rng.random())  # an arbitrary phase
+        self._history: deque[tuple[float, float, float, float, float]] = deque()
+        self._in_flight: deque[ImuSample] = deque()
+        self.dropped = 0
+
+    def record(self, t: float, shank: float, shank_rate: float, foot: float, foot_rate: float):
+        """The segments' true motion at ``t``; samples fall due on the IMU's clock."""
+        self._history.append((t, shank, shank_rate, foot, foot_rate))
+        while self._next_tick <= t:
+            self._sample(self._next_tick)
+            self._next_tick += self.period
+        horizon = t - HISTORY_S
+        history = self._history
+        while len(history) > 2 and history[1][0] <= horizon:
+            history.popleft()
+
+    def _sample(self, tick: float) -> None:
+        p = self.params
+        if self._uniform() < p.drop_fraction:  # a lost radio packet
+            self.dropped += 1
+            return
+        jitter = p.jitter_s * (2.0 * self._uniform() - 1.0)
+        _, shank, shank_rate, foot, foot_rate = self._motion_at(tick)
+        wobble, wobble_rate = self.tissue.at(tick)
+        pitch_s, rate_s = self.shank.measure(shank + wobble, shank_rate + wobble_rate)
+        pitch_f, rate_f = self.foot.measure(foot, foot_rate)
+        arrival = max(tick + p.latency_s + jitter, tick)
+        if self._in_flight and arrival < self._in_flight[-1].arrival_s:
+            arrival = self._in_flight[-1].arrival_s  # one radio: packets arrive in order
+        self._in_flight.append(ImuSample(arrival, pitch_s, rate_s, pitch_f, rate_f))
+
+    def _motion_at(self, t: float) -> tuple[float, float, float, float, float]:
+        """The newest recorded motion no later than ``t`` (the oldest if none is)."""
+        history = self._history
+        for entry in reversed(history):
+            if entry[0] <= t:
+                return entry
+        return history[0]
+
+    def arrivals(self, t: float) -> list[ImuSample]:
+        """The samples on the bus by ``t``, oldest first."""
+        out = []
+        flight = self._in_flight
+        while flight and flight[0].arrival_s <= t:
+            out.append(flight.popleft())
+        return out
 
 
 class LoadCell:
-    def __init__(self, params: LoadCellParams, rng: np.random.Generator) -> None:
+    def __init__(self, params: LoadCellParams, rng: np.random.Generator, dt: float) -> None:
         self.params = params
         self.noise = NormalStream(rng)
+        self.alpha = 1.0 - math.exp(-2.0 * math.pi * params.lowpass_hz * dt)
+        self.gain = 1.0 + params.gain_error
+        self.drift_per_step = params.zero_drift_n_per_min / 60.0 * dt
+        self.filtered = 0.0
+        self.zero = params.offset_n
 
     def read(self, force_n: float) -> float:
-        return force_n + self.params.offset_n + self.params.noise_n * self.noise()
+        """One 1 kHz sample of the amplifier's output, N."""
+        self.filtered += self.alpha * (self.gain * force_n - self.filtered)
+        self.zero += self.drift_per_step
+        return self.filtered + self.zero + self.params.noise_n * self.noise()
