@@ -43,7 +43,7 @@ INSTRUMENTED: tuple[tuple[type, str, str], ...] = (
     (ExoController, "on_imu", "core"),
     (Rig, "advance", "plant"),
     (LegWorld, "drive_step", "plant"),
-    (LegWorld, "imu_sample", "plant"),
+    (LegWorld, "imu_arrivals", "plant"),
     (LegWorld, "load_cell_force", "plant"),
     (MemoryWire, "transmit", "bus"),
     (MemoryBus, "recv", "bus"),

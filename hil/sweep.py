@@ -12,6 +12,7 @@ bus hub, a Rerun listener) can inherit a held lock.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import multiprocessing
 import os
@@ -84,7 +85,9 @@ def console_to(path: Path) -> Iterator[None]:
         os.dup2(console.fileno(), 1)
         os.dup2(console.fileno(), 2)
         try:
-            yield
+            # and this process's own prints, wherever sys.stdout points (pytest's capture)
+            with contextlib.redirect_stdout(console), contextlib.redirect_stderr(console):
+                yield
         finally:
             sys.stdout.flush()
             sys.stderr.flush()

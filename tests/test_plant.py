@@ -9,8 +9,8 @@ import pytest
 from hil.gait_model import RAMP_GRADE_DEG, gait_shape
 from hil.plant.cable import CableParams, CableState, step_cable
 from hil.plant.human import Person, PersonParams
-from hil.plant.motor import MotorParams, MotorState, step_motor
-from hil.plant.sensors import ImuParams, ImuSensor, LoadCell, LoadCellParams
+from hil.plant.motor import MotorParams, MotorState, VelocityLoop, step_motor
+from hil.plant.sensors import ImuParams, LegImu, LoadCell, LoadCellParams
 from hil.plant.treadmill import Treadmill
 
 
@@ -127,39 +127,85 @@ def test_slow_speed_change_at_half_a_metre_per_second_squared():
     assert np.argmax(np.array(speeds) <= 0.6651) == pytest.approx(1330, abs=2)  # 0.665 / 0.5
 
 
-def test_cable_hysteresis_slack_and_linear_fit():
-    p = CableParams(migration_final_mm=0.0)
-    s = CableState()
-    loading, unloading = [], []
-    forces, lengths = [], []
-    for cycle in range(3):
-        for x in list(np.linspace(30.4, 44.4, 300)) + list(np.linspace(44.4, 30.4, 300)):
-            prev = s.stretch_mm
-            s = step_cable(p, s, 0.001, x, 0.0, 0.0)
-            if cycle == 2:
-                (loading if s.stretch_mm > prev else unloading).append((x, s.force_n))
-                forces.append(s.force_n)
-                lengths.append(x)
-    mid = 37.4
-    up = min(loading, key=lambda e: abs(e[0] - mid))[1]
-    down = min(unloading, key=lambda e: abs(e[0] - mid))[1]
+def _pull(p: CableParams, path, s: CableState | None = None) -> list[CableState]:
+    """The cable along a path of pulley positions (1 ms apart), ankle neutral."""
+    s = s or CableState()
+    out = []
+    for x in path:
+        s = step_cable(p, s, 0.001, float(x), 0.0)
+        out.append(s)
+    return out
+
+
+def test_suit_curve_hand_worked():
+    """K_sec 12 N/mm at F_ref 120 N: the stiff part reaches F_ref 10 mm beyond the slack; with
+    n = 1.5 its tangent there is 18 N/mm; the toe carries F_toe at the slack's end."""
+    p = CableParams(secant_stiffness_n_per_mm=12.0, stiffening_exponent=1.5, slack_mm=5.0)
+    assert p.suit_force(0.0) == 0.0 and p.suit_force(-3.0) == 0.0
+    assert p.suit_force(5.0) == pytest.approx(p.toe_force_n)
+    assert p.suit_force(15.0) == pytest.approx(p.toe_force_n + 120.0)
+    tangent = (p.suit_force(15.001) - p.suit_force(14.999)) / 0.002
+    assert tangent == pytest.approx(18.0, rel=1e-3)
+    for force in (0.5, 2.0, 30.0, 150.0):
+        assert p.suit_force(p.stretch_for_force(force)) == pytest.approx(force)
+
+
+def test_lost_motion_on_a_reversal_with_the_cable_slack():
+    """No force, so no friction band: after a reversal the suit's end stays put until the
+    pulley has crossed the whole free play."""
+    p = CableParams(lost_motion_mm=2.0, baseline_mm=100.0)  # slack throughout
+    out = _pull(p, np.concatenate((np.linspace(0, 10, 101), np.linspace(10, 6, 41))))
+    exits = [s.exit_mm for s in out]
+    assert exits[100] == pytest.approx(9.0)  # trailing by half the play
+    back = exits[101:]
+    still = [e for e in back if e == pytest.approx(9.0)]
+    assert len(still) == pytest.approx(20, abs=1)  # 2 mm at 0.1 mm a step
+    assert back[-1] == pytest.approx(7.0)  # then leading by half the play
+
+
+def test_sheath_friction_makes_the_motor_pull_harder_and_stick_slip():
+    """Winding in, the motor pulls the heel's force plus the sheath's friction (mu 0.2: at
+    least 20 % more); paying out, less. A slow pull moves the suit's end in jumps."""
+    p = CableParams(
+        sheath_friction=0.2, sheath_stiction=1.4, lost_motion_mm=0.0, migration_final_mm=0
+    )
+    start = p.baseline_mm + p.slack_mm
+    winding = _pull(p, np.linspace(start, start + 8.0, 4000))  # 2 mm/s
+    loaded = winding[-1]
+    assert loaded.force_n > 60.0
+    assert loaded.motor_tension_n >= 1.15 * loaded.force_n  # the band lags the force 1 ms
+    assert loaded.motor_tension_n <= 1.2 * 1.4 * loaded.force_n + 1e-9
+    paying = _pull(p, np.linspace(start + 8.0, start + 6.0, 1000), loaded)
+    assert paying[-1].motor_tension_n < paying[-1].force_n
+    moves = np.diff([s.exit_mm for s in winding[2000:]])
+    assert (moves == 0.0).mean() > 0.3  # stuck between slips
+    assert moves.max() > 5 * 0.002  # a slip jumps several steps' worth
+
+
+def test_cable_hysteresis_loading_above_unloading():
+    p = CableParams(migration_final_mm=0.0, sheath_friction=0.0, lost_motion_mm=0.0)
+    start = p.baseline_mm + p.slack_mm
+    path = np.concatenate(
+        (np.linspace(start, start + 10, 300), np.linspace(start + 10, start, 300))
+    )
+    out = _pull(p, np.concatenate((path, path)))[600:]
+    mid = start + 5.0
+    up = min(out[:300], key=lambda s: abs(s.exit_mm - mid)).force_n
+    down = min(out[300:], key=lambda s: abs(s.exit_mm - mid)).force_n
     assert up > down * 1.1  # loading above unloading (Fig. S3)
-    slope, icept = np.polyfit(lengths, forces, 1)
-    fit = slope * np.asarray(lengths) + icept
-    r2 = 1 - np.sum((np.asarray(forces) - fit) ** 2) / np.sum((forces - np.mean(forces)) ** 2)
-    assert slope == pytest.approx(12.5, rel=0.05) and 0.95 < r2 < 0.999
-    assert step_cable(p, CableState(), 0.001, 20.0, 0.0, 0.0).force_n == 0.0  # slack
+    assert up / down == pytest.approx((1 + p.hysteresis_eta) / (1 - p.hysteresis_eta), rel=0.05)
 
 
 def test_suit_migration_settles_in_about_ten_loaded_cycles():
-    p = CableParams()
+    p = CableParams(lost_motion_mm=0.0, sheath_friction=0.0)
     s = CableState()
     per_cycle = []
     for _ in range(12):
+        x = p.baseline_mm + s.migration_mm + p.stretch_for_force(100.0)
         for _k in range(350):  # a stance of 0.35 s loaded to about 100 N
-            s = step_cable(p, s, 0.001, p.baseline_mm + s.migration_mm + 8.0, 0.0, 0.0)
+            s = step_cable(p, s, 0.001, x, 0.0)
         for _ in range(650):
-            s = step_cable(p, s, 0.001, 0.0, 0.0, 0.0)
+            s = step_cable(p, s, 0.001, 0.0, 0.0)
         per_cycle.append(s.migration_mm)
     assert per_cycle[6] > 0.8 * p.migration_final_mm
     assert per_cycle[9] > 0.92 * p.migration_final_mm
@@ -187,39 +233,128 @@ def test_motor_data_obey_the_dc_motor_relations():
     )
 
 
-def test_motor_speed_limits_and_bandwidth():
+def _run_motor(p: MotorParams, reference: float, tension: float, steps: int, limit=50.0):
+    loop = VelocityLoop.for_step(p, 0.001)
+    s = MotorState()
+    out = []
+    for _ in range(steps):
+        s = step_motor(p, loop, s, 0.001, reference, tension, limit)
+        out.append(s)
+    return out
+
+
+def test_reflected_inertia_hand_worked():
+    """9.4 g cm^2 through 66:1 on a 20 mm pulley: 9.4e-7 * 66^2 / 0.02^2 = 10.24 kg."""
+    assert MotorParams(rotor_inertia_gcm2=9.4).reflected_mass_kg == pytest.approx(10.24, rel=1e-3)
+
+
+def test_velocity_loop_overshoot_and_bandwidth_of_a_second_order_system():
+    """A step of a second-order loop overshoots by exp(-zeta pi / sqrt(1 - zeta^2)) (16.3 % at
+    zeta 0.5) and at zeta 0.707 its natural frequency is its -3 dB bandwidth."""
+    p = MotorParams(velocity_damping=0.5, velocity_bandwidth_hz=20.0)
+    out = _run_motor(p, 10.0, 0.0, 400)
+    peak = max(s.speed_mm_s for s in out)
+    assert peak / 10.0 - 1.0 == pytest.approx(math.exp(-0.5 * math.pi / math.sqrt(0.75)), abs=0.01)
+    assert out[-1].speed_mm_s == pytest.approx(10.0, rel=1e-3)
+    q = MotorParams(velocity_damping=1 / math.sqrt(2), velocity_bandwidth_hz=20.0)
+    assert q.natural_frequency_rad_s == pytest.approx(2 * math.pi * 20.0, rel=1e-6)
+
+
+def test_current_limit_caps_the_acceleration_hand_worked():
+    """Unloaded at 2 A: F = I k_T N / r = 2 * 12.9e-3 * 66 / 0.02 = 85.1 N on 10.24 kg gives
+    8.3 m/s^2; the loop asks for far more on a 400 mm/s step, so the speed ramps at that."""
+    p = MotorParams(rotor_inertia_gcm2=9.4)
+    out = _run_motor(p, 400.0, 0.0, 20, limit=2.0)
+    accel = (out[10].speed_mm_s - out[5].speed_mm_s) / 0.005  # mm/s^2
+    assert accel == pytest.approx(85.14 / 10.24 * 1000.0, rel=0.01)
+    assert out[10].current_a == pytest.approx(2.0)
+
+
+def test_a_load_beyond_the_current_limit_pulls_the_motor_back():
+    p = MotorParams()
+    holding = p.current_limit_a * p.torque_constant_mnm_per_a * p.gear_ratio
+    holding *= p.gear_efficiency / p.pulley_radius_mm  # N the limit holds
+    out = _run_motor(p, 50.0, 1.5 * holding, 50, limit=p.current_limit_a)
+    assert out[-1].speed_mm_s < 0.0
+
+
+def test_motor_speed_line():
     p = MotorParams()
     assert p.max_cable_speed_mm_s(0.0, True) == pytest.approx(17_800 / 66 * 2 * math.pi / 60 * 20.0)
     assert p.max_cable_speed_mm_s(200.0, True) < p.max_cable_speed_mm_s(0.0, True)
-    s = MotorState()
-    tau = 1 / (2 * math.pi * p.velocity_bandwidth_hz)
-    for _ in range(round(tau / 0.0001)):
-        s = step_motor(p, s, 0.0001, 100.0, 0.0, True)
-    assert s.speed_mm_s == pytest.approx(100.0 * (1 - math.exp(-1)), rel=0.02)
-    assert step_motor(p, s, 0.001, 100.0, 0.0, False).speed_mm_s == 0.0  # unpowered
 
 
-def test_imu_latency_and_noise():
-    sensor = ImuSensor(
-        ImuParams(
-            latency_s=0.010,
-            angle_noise_deg=0.0,
-            rate_noise_dps=0.0,
-            mounting_offset_deg=0.0,
-            rate_bias_dps=0.0,
-        ),
-        1.0,
-        np.random.default_rng(0),
+def _quiet_imu(**changes) -> ImuParams:
+    base = {
+        "angle_noise_deg": 0.0,
+        "rate_noise_dps": 0.0,
+        "rate_bias_dps": 0.0,
+        "bias_walk_dps_per_sqrt_s": 0.0,
+        "mounting_offset_deg": 0.0,
+        "soft_tissue_deg": 0.0,
+        "drop_fraction": 0.0,
+        "jitter_s": 0.0,
+    }
+    return ImuParams(**{**base, **changes})
+
+
+def _imu_run(params: ImuParams, seconds: float, motion=lambda t: (t, 0.0, 0.0, 0.0)):
+    imu = LegImu(params, 1.0, np.random.default_rng(3))
+    samples = []
+    for k in range(round(seconds * 1000)):
+        t = k * 0.001
+        imu.record(t, *motion(t))
+        samples += imu.arrivals(t)
+    return imu, samples
+
+
+def test_imu_samples_on_its_own_drifting_clock_with_latency():
+    """At +200 ppm the period is 10.002 ms; a sample of the ramp angle = t shows the motion of
+    its tick (within the 1 ms the motion is recorded at) and arrives a latency later."""
+    _, samples = _imu_run(_quiet_imu(clock_drift_ppm=200.0, latency_s=0.020), 20.0)
+    assert len(samples) == pytest.approx(20.0 / 0.010002, abs=3)
+    ticks = np.array([s.shank for s in samples])  # the angle is the time
+    assert np.median(np.diff(ticks)) == pytest.approx(0.010002, abs=0.0011)
+    arrivals = np.array([s.arrival_s for s in samples])
+    assert np.all((arrivals - ticks >= 0.020 - 1e-9) & (arrivals - ticks <= 0.021 + 1e-9))
+
+
+def test_imu_jitter_and_drops():
+    _, samples = _imu_run(_quiet_imu(jitter_s=0.002, drop_fraction=0.05, latency_s=0.02), 60.0)
+    assert len(samples) == pytest.approx(6000 * 0.95, rel=0.02)
+    lag = np.array([s.arrival_s - s.shank for s in samples])
+    assert lag.min() == pytest.approx(0.018, abs=0.0005) and lag.max() <= 0.0231
+
+
+def test_soft_tissue_wobble_after_a_heel_strike():
+    """A 1.5 deg, 12 Hz, zeta 0.3 wobble: its first peak near a quarter period, decaying by
+    exp(-zeta w t)."""
+    params = _quiet_imu(soft_tissue_deg=1.5, soft_tissue_hz=12.0, soft_tissue_damping=0.3)
+    imu = LegImu(params, 1.0, np.random.default_rng(0))
+    imu.tissue.heel_strike(0.0)
+    angles = np.array([imu.tissue.at(k * 0.0005)[0] for k in range(400)])
+    amplitude = imu.tissue._amplitude
+    assert 1.05 <= amplitude <= 1.95  # +-30 % stride to stride
+    assert 0.6 * amplitude < angles.max() < amplitude
+    assert abs(imu.tissue.at(1.0)[0]) < 1e-3 * amplitude
+
+
+def test_load_cell_gain_filter_and_drift():
+    """A 300 Hz first-order amplifier reaches 1 - 1/e of a step after 0.53 ms, i.e. within
+    the first two samples; a 3 % gain error scales the force; the zero drifts linearly."""
+    params = LoadCellParams(noise_n=0.0, offset_n=1.5, gain_error=0.03, lowpass_hz=300.0)
+    cell = LoadCell(params, np.random.default_rng(2), 0.001)
+    readings = [cell.read(100.0) for _ in range(20)]
+    assert readings[0] == pytest.approx(1.5 + 103.0 * (1 - math.exp(-2 * math.pi * 0.3)))
+    assert readings[-1] == pytest.approx(104.5, abs=1e-3)
+    drifting = LoadCell(
+        LoadCellParams(noise_n=0.0, zero_drift_n_per_min=2.0), np.random.default_rng(2), 0.001
     )
-    for k in range(100):
-        sensor.record(k * 0.001, float(k), 0.0)
-    pitch, _ = sensor.read(0.099)
-    assert pitch == pytest.approx(89.0)  # the motion of 10 ms before
-    noisy = ImuSensor(ImuParams(latency_s=0.0), -1.0, np.random.default_rng(1))
-    noisy.record(0.0, 10.0, 5.0)
-    readings = np.array([noisy.read(0.0) for _ in range(2000)])
-    assert np.std(readings[:, 0]) == pytest.approx(0.15, rel=0.1)
-    assert np.mean(readings[:, 0]) == pytest.approx(-10.0 + noisy.offset, abs=0.02)
+    values = [drifting.read(0.0) for _ in range(60_000)]
+    assert values[-1] - values[0] == pytest.approx(2.0, rel=1e-3)
+    noisy = LoadCell(LoadCellParams(noise_n=0.3), np.random.default_rng(2), 0.001)
+    settled = [noisy.read(80.0) for _ in range(5100)][100:]  # past the filter's rise
+    assert np.std(settled) == pytest.approx(0.3, rel=0.05)
 
 
 def _walking_person(**changes) -> Person:
@@ -253,25 +388,3 @@ def test_stride_times_vary_by_two_percent_around_the_gaits():
     assert len(strides) > 100
     assert np.mean(strides) == pytest.approx(person.shape().stride_time, rel=0.01)
     assert np.std(strides) / np.mean(strides) == pytest.approx(0.02, rel=0.25)
-
-
-def test_load_cell_noise_and_zero_offset():
-    cell = LoadCell(LoadCellParams(noise_n=0.3, offset_n=1.5), np.random.default_rng(2))
-    readings = np.array([cell.read(80.0) for _ in range(5000)])
-    assert np.mean(readings) == pytest.approx(81.5, abs=0.02)
-    assert np.std(readings) == pytest.approx(0.3, rel=0.05)
-
-
-def test_current_limit_stops_the_winding_accelerating():
-    """At the current limit the motor holds its speed against the cable instead of speeding up
-    (the torque the speed/torque line needs is not there)."""
-    p = MotorParams()
-    limit_tension = p.current_limit_a * p.torque_constant_mnm_per_a * p.gear_ratio
-    limit_tension *= p.gear_efficiency / p.pulley_radius_mm
-    s = MotorState(speed_mm_s=50.0)
-    for _ in range(100):
-        s = step_motor(p, s, 0.001, 400.0, 1.2 * limit_tension, True)
-    assert s.speed_mm_s == pytest.approx(50.0)
-    assert s.current_a == pytest.approx(p.current_limit_a)
-    s = step_motor(p, s, 0.001, 400.0, 0.8 * limit_tension, True)
-    assert s.speed_mm_s > 50.0

@@ -100,6 +100,9 @@ class Pdo:
     every_n_sync: int = 1
     inhibit_ms: float = 0.0
     pdo_number: dict[str, int] = field(default_factory=dict)  # node -> 1-based TPDO/RPDO number
+    #: an event-driven PDO whose events come at a known rate (an IMU's samples): its frames per
+    #: second for the bus load; None: the most its inhibit time allows
+    event_rate_hz: float | None = None
 
     @property
     def length(self) -> int:
@@ -113,6 +116,8 @@ class Pdo:
     def frames_per_second(self) -> float:
         if self.trigger == "sync":
             return CONTROL_RATE_HZ / self.every_n_sync
+        if self.event_rate_hz is not None:
+            return self.event_rate_hz
         return 1000.0 / self.inhibit_ms
 
     def layout(self) -> list[tuple[Field, int]]:
@@ -280,6 +285,7 @@ PDOS: tuple[Pdo, ...] = (
             _imu_fields(s),
             "event",
             inhibit_ms=IMU_INHIBIT_MS,
+            event_rate_hz=IMU_RATE_HZ,  # one frame a sample: jitter moves frames, adds none
             pdo_number={imu(s).name: 1},
         )
         for s in ("left", "right")
