@@ -166,15 +166,23 @@ def resolve_config(value: str | Path) -> Path:
     raise ConfigError(f"{value}: no such file, nor a packaged configuration ({names})")
 
 
-def load_config(path: str | Path) -> ControllerParams:
-    """Read and validate a TOML configuration file."""
+def read_toml(path: str | Path, error: type[ValueError] = ConfigError) -> dict[str, Any]:
+    """A TOML file's tables; a missing or malformed file is ``error`` naming it."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
+        raise error(f"{path}: no such file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        raise error(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_config(path: str | Path) -> ControllerParams:
+    """Read and validate a TOML configuration file."""
+    return _params_from_file(path, read_toml(path))
+
+
+def _params_from_file(path: str | Path, data: dict[str, Any]) -> ControllerParams:
     try:
         return params_from_dict(data)
     except ConfigError as exc:
@@ -229,22 +237,16 @@ def _device(table: Any) -> DeviceModel:
 
 
 def stance_from_device(device: DeviceModel, stance: StanceParams, given: Any) -> StanceParams:
-    """K_all from the identified curve; B from the phase-margin rule on the stiffest slope,
-    the loop's bandwidth and its delay (plus the command's hold, half a period)."""
-    from firmware_py.core.identification import HOLD_S
-    from firmware_py.core.stance import admittance_for_phase_margin
+    """K_all from the identified curve; B from the phase-margin rule on the device
+    (``firmware_py.core.identification.admittance_for_device``)."""
+    from firmware_py.core.identification import admittance_for_device
 
     clash = [k for k in DERIVED_FROM_DEVICE if isinstance(given, dict) and k in given]
     if clash:
         raise ConfigError(
             f"'stance.{clash[0]}' is derived from the [device] table: set one or the other"
         )
-    b = admittance_for_phase_margin(
-        device.k_peak_n_per_mm,
-        device.drive_bandwidth_hz,
-        device.loop_delay_ms / 1000.0 + HOLD_S,
-        device.phase_margin_deg,
-    )
+    b = admittance_for_device(device)
     return dataclasses.replace(stance, k_all=device.k_all_n_per_mm, admittance_b=b)
 
 
@@ -313,8 +315,9 @@ def _number(section: str, key: str, value: Any) -> float | int:
 
 def read_config_data(path: str | Path) -> dict[str, Any]:
     """A configuration file's parsed tables, checked as ``load_config`` checks them."""
-    load_config(path)
-    return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    data = read_toml(path)
+    _params_from_file(path, data)
+    return data
 
 
 def dump_config(data: dict[str, Any]) -> str:

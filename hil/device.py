@@ -19,21 +19,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from firmware_py.config import read_toml
 from hil.plant.cable import CableParams
 from hil.plant.motor import MotorParams
 from hil.plant.sensors import ImuParams, LoadCellParams
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 #: The sensors sit on the lateral side of each leg, so the right leg's face the other way: the
 #: installation of this rig's IMUs (the controller has its own statement of it in its plan).
@@ -267,12 +262,7 @@ def random_device(seed: int) -> Device:
 def load_device(path: str | Path) -> Device:
     """A device from a TOML file; errors name the file and the key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DeviceError(f"{path}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DeviceError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path, DeviceError)
     try:
         return device_from_dict(data, name=path.name)
     except DeviceError as exc:

@@ -13,6 +13,9 @@ import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
+from firmware_py.core.identification import ONSET_FORCE_N
 from firmware_py.master.identify import (
     FIT_LOW_FORCE_N,
     IDENTIFY_MAX_S,
@@ -23,6 +26,7 @@ from firmware_py.params import ControllerParams
 from hil.device import Device
 from hil.engine import run_engine
 from hil.options import RunOptions, rig_config
+from hil.plant.cable import CableParams
 from hil.rig import Rig
 
 
@@ -52,38 +56,26 @@ def identify_on_rig(
 def identification_truth(device: Device, params: ControllerParams) -> dict:
     """The device's own values for what identification estimates (reports and tests only)."""
     cable = device.for_lever_arm(params.subject.lever_arm_mm)
-    low, high = FIT_LOW_FORCE_N, params.amplitude_n
+    slope, intercept = true_line(cable, FIT_LOW_FORCE_N, params.amplitude_n)
     return {
-        "k_all_n_per_mm": fitted_stiffness(cable, low, high),
+        "k_all_n_per_mm": slope,  # the K_all the identification should find
         "secant_stiffness_n_per_mm": cable.secant_stiffness_n_per_mm,
         "slack_mm": cable.slack_mm,  # the toe's length (the device's parameter)
-        "take_up_mm": take_up(cable, low, high),  # what the identification's slack measures
+        # what the identification's slack measures: from the onset force to the line's zero
+        "take_up_mm": -intercept / slope - cable.stretch_for_force(ONSET_FORCE_N),
         "delay_ms": device.drive.command_delay_ms + 1.0,  # + the SYNC period (see the fit)
         "bandwidth_hz": device.drive.velocity_bandwidth_hz,
     }
 
 
-def fitted_stiffness(cable, low_n: float, high_n: float, points: int = 60) -> float:
-    """The least-squares line of the suit's true curve (no hysteresis) over a force range,
-    sampled at equal force steps as the identification samples it: the K_all it should find."""
-    import numpy as np
-
-    forces = np.linspace(low_n, high_n, points)
-    stretch = np.array([cable.stretch_for_force(f) for f in forces])
-    return float(np.polyfit(stretch, forces, 1)[0])
-
-
-def take_up(cable, low_n: float, high_n: float, points: int = 60) -> float:
-    """The identification's slack on the true curve: from the onset force to the zero-force
-    intercept of the curve's line."""
-    import numpy as np
-
-    from firmware_py.core.identification import ONSET_FORCE_N
-
-    forces = np.linspace(low_n, high_n, points)
+def true_line(cable: CableParams, low_n: float, high_n: float) -> tuple[float, float]:
+    """The least-squares line (slope N/mm, intercept N) of the suit's true curve, without
+    hysteresis, over a force range sampled at equal force steps, as the identification
+    samples it."""
+    forces = np.linspace(low_n, high_n, 60)
     stretch = np.array([cable.stretch_for_force(f) for f in forces])
     slope, intercept = np.polyfit(stretch, forces, 1)
-    return float(-intercept / slope - cable.stretch_for_force(ONSET_FORCE_N))
+    return float(slope), float(intercept)
 
 
 def identify_device(opts: RunOptions, out_path: Path | None) -> dict:

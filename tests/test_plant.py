@@ -260,6 +260,28 @@ def test_velocity_loop_overshoot_and_bandwidth_of_a_second_order_system():
     assert q.natural_frequency_rad_s == pytest.approx(2 * math.pi * 20.0, rel=1e-6)
 
 
+@pytest.mark.parametrize("damping", [0.5, 0.75, 1.0])
+def test_velocity_loop_is_three_decibels_down_at_its_bandwidth(damping):
+    """Driven by a sine at its stated bandwidth, the loop's speed settles at 1/sqrt(2) of the
+    reference's amplitude: the bandwidth means what the device ranges say, measured on the
+    stepped loop rather than read back from the formula that set its natural frequency."""
+    p = MotorParams(velocity_bandwidth_hz=25.0, velocity_damping=damping)
+    dt = 0.0001
+    loop = VelocityLoop.for_step(p, dt)
+    w = 2 * math.pi * 25.0
+    s = MotorState()
+    speeds, times = [], []
+    for k in range(round(1.0 / dt)):
+        t = k * dt
+        s = step_motor(p, loop, s, dt, 10.0 * math.sin(w * t), 0.0, 50.0)
+        if t >= 0.6:  # 15 periods of settling
+            speeds.append(s.speed_mm_s)
+            times.append(t + dt)
+    t, v = np.array(times), np.array(speeds)
+    amplitude = math.hypot(2 * np.mean(v * np.sin(w * t)), 2 * np.mean(v * np.cos(w * t)))
+    assert amplitude / 10.0 == pytest.approx(1 / math.sqrt(2), rel=0.01)
+
+
 def test_current_limit_caps_the_acceleration_hand_worked():
     """Unloaded at 2 A: F = I k_T N / r = 2 * 12.9e-3 * 66 / 0.02 = 85.1 N on 10.24 kg gives
     8.3 m/s^2; the loop asks for far more on a 400 mm/s step, so the speed ramps at that."""

@@ -33,7 +33,7 @@ import numpy as np
 from firmware_py.core.leg import DriveFeedback
 from firmware_py.core.stance import admittance_for_phase_margin
 from firmware_py.core.supervisor import check_limits, position_move
-from firmware_py.params import SupervisorParams
+from firmware_py.params import DeviceModel, SupervisorParams
 
 PHASE_MARGIN_DEG = 60.0
 ONSET_FORCE_N = 1.0  # the cable "carries force" from here (3 load-cell noise deviations)
@@ -82,7 +82,7 @@ class CableExcitation:
     fault: str | None = None
     #: one row per period: (t, phase code, x mm, speed mm/s, force N, command mm/s)
     rows: list[tuple[float, int, float, float, float, float]] = field(default_factory=list)
-    _since: float | None = None
+    _since: float = 0.0  # when the phase began (the first step's time until SETTLE ends)
     _home: float | None = None
     _engaged_mm: float = 0.0
     _cycles_done: int = 0
@@ -118,7 +118,7 @@ class CableExcitation:
 
     def _command(self, t: float, fb: DriveFeedback) -> float:
         p, phase = self.params, self.phase
-        elapsed = t - (self._since if self._since is not None else t)
+        elapsed = t - self._since
         if phase is Phase.SETTLE:
             if elapsed >= p.settle_s:
                 self._enter(Phase.TAKE_UP, t)
@@ -280,41 +280,39 @@ def fit_drive(rows: np.ndarray, dt: float, max_delay_ms: int = 12) -> DriveFit:
     # row k holds the speed measured over the period after command k-1 was sent
     command, measured = command[:-1], measured[1:]
 
-    def error(w_hz: float, zeta: float) -> tuple[float, int, np.ndarray]:
+    def error(w_hz: float, zeta: float) -> tuple[float, int]:
+        """The mean squared error at the best whole-period delay, and that delay."""
         model = _loop_response(command, 2.0 * math.pi * w_hz, zeta, dt)
-        best = (math.inf, 0, model)
-        for d in range(max_delay_ms + 1):
-            shifted = np.concatenate((np.zeros(d), model[: len(model) - d]))
-            e = float(np.mean((measured[max_delay_ms:] - shifted[max_delay_ms:]) ** 2))
-            if e < best[0]:
-                best = (e, d, model)
-        return best
+        errors = [
+            float(np.mean((measured[max_delay_ms:] - _shifted(model, d)[max_delay_ms:]) ** 2))
+            for d in range(max_delay_ms + 1)
+        ]
+        d = int(np.argmin(errors))
+        return errors[d], d
 
-    best = (math.inf, 5.0, 0.7, 0)
-    for w_hz in np.geomspace(5.0, 120.0, 20):
-        for zeta in (0.4, 0.55, 0.7, 0.85, 1.0, 1.2):
-            e, d, _ = error(float(w_hz), zeta)
-            if e < best[0]:
-                best = (e, float(w_hz), zeta, d)
+    def fit(w_hz: float, zeta: float) -> tuple[float, int, float, float]:
+        return (*error(w_hz, zeta), w_hz, zeta)  # (error, delay periods, frequency, damping)
+
+    best = min(
+        (
+            fit(float(w), z)
+            for w in np.geomspace(5.0, 120.0, 20)
+            for z in (0.4, 0.55, 0.7, 0.85, 1.0, 1.2)
+        ),
+        key=lambda f: f[0],
+    )
     # refine: coordinate steps of shrinking size around the best grid point
-    _, w_hz, zeta, d = best
     step_w, step_z = 0.15, 0.1
     for _ in range(12):
         improved = False
         for dw, dz in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            cand_w = w_hz * math.exp(dw * step_w)
-            cand_z = min(2.0, max(0.2, zeta + dz * step_z))
-            e, cand_d, _ = error(cand_w, cand_z)
-            if e < best[0]:
-                best, w_hz, zeta, d, improved = (
-                    (e, cand_w, cand_z, cand_d),
-                    cand_w,
-                    cand_z,
-                    cand_d,
-                    True,
-                )
+            _, _, w_hz, zeta = best  # each step from the best point so far
+            trial = fit(w_hz * math.exp(dw * step_w), min(2.0, max(0.2, zeta + dz * step_z)))
+            if trial[0] < best[0]:
+                best, improved = trial, True
         if not improved:
             step_w, step_z = step_w / 2.0, step_z / 2.0
+    squared_error, d, w_hz, zeta = best
     # the fractional delay: the two neighbouring shifts, blended
     model = _loop_response(command, 2.0 * math.pi * w_hz, zeta, dt)
     fraction = _fractional_shift(model, measured, d, max_delay_ms)
@@ -324,23 +322,24 @@ def fit_drive(rows: np.ndarray, dt: float, max_delay_ms: int = 12) -> DriveFit:
         natural_frequency_hz=w_hz,
         damping=zeta,
         bandwidth_hz=second_order_bandwidth(w_hz, zeta),
-        rms_error_mm_s=math.sqrt(best[0]),
+        rms_error_mm_s=math.sqrt(squared_error),
     )
+
+
+def _shifted(model: np.ndarray, periods: int) -> np.ndarray:
+    """The model's output delayed by whole periods (zeros before it starts)."""
+    periods = max(0, periods)
+    return np.concatenate((np.zeros(periods), model[: len(model) - periods]))
 
 
 def _fractional_shift(model: np.ndarray, measured: np.ndarray, d: int, skip: int) -> float:
     """The fraction of a period, -0.5..0.5, that best aligns the model shifted by ``d``."""
-
-    def shifted(n: int) -> np.ndarray:
-        n = max(0, n)
-        return np.concatenate((np.zeros(n), model[: len(model) - n]))[skip:]
-
     target = measured[skip:]
     best_fraction, best_error = 0.0, math.inf
     for fraction in np.linspace(-0.5, 0.5, 21):
         lo, hi = (d - 1, d) if fraction < 0 else (d, d + 1)
         u = fraction + 1.0 if fraction < 0 else fraction
-        blend = (1.0 - u) * shifted(lo) + u * shifted(hi)
+        blend = (1.0 - u) * _shifted(model, lo)[skip:] + u * _shifted(model, hi)[skip:]
         e = float(np.mean((target - blend) ** 2))
         if e < best_error:
             best_fraction, best_error = float(fraction), e
@@ -365,9 +364,12 @@ def identify_leg(
     return LegIdentification(fit_cable(table, low_n, high_n), fit_drive(table, dt))
 
 
-def admittance_for(legs: list[LegIdentification]) -> float:
-    """Eq. 10's B for the stiffest cable and the slowest, longest-delayed loop of the legs."""
-    k = max(leg.cable.k_peak_n_per_mm for leg in legs)
-    bandwidth = min(leg.drive.bandwidth_hz for leg in legs)
-    delay_s = max(leg.drive.delay_ms for leg in legs) / 1000.0 + HOLD_S
-    return admittance_for_phase_margin(k, bandwidth, delay_s, PHASE_MARGIN_DEG)
+def admittance_for_device(device: DeviceModel) -> float:
+    """Eq. 10's B for an identified device: the phase-margin rule on its stiffest slope, its
+    loop's bandwidth and its delay plus the command's hold (``firmware_py.core.stance``)."""
+    return admittance_for_phase_margin(
+        device.k_peak_n_per_mm,
+        device.drive_bandwidth_hz,
+        device.loop_delay_ms / 1000.0 + HOLD_S,
+        device.phase_margin_deg,
+    )

@@ -4,7 +4,7 @@ standing, stop, estimate the device (``firmware_py.core.identification``).
 The master is the run loop of ``firmware_py.master.runtime`` (the same boot, SYNC, PDOs,
 heartbeat and supervision), stepping the excitation instead of the assistance and recording
 its samples instead of the gait's telemetry. The identified values go into a controller
-configuration (``identified_config``): a ``[device]`` table with what was measured, and
+configuration (``identified_config_text``): a ``[device]`` table with what was measured, and
 ``[stance]`` ``k_all`` and ``admittance_b`` derived from it.
 """
 
@@ -27,7 +27,7 @@ from firmware_py.core.identification import (
     IdentificationError,
     LegIdentification,
     Phase,
-    admittance_for,
+    admittance_for_device,
     identify_leg,
 )
 from firmware_py.core.leg import DriveFeedback, LegCommand
@@ -46,14 +46,15 @@ class IdentificationCore:
     """Both legs' excitations behind the interface the run loop steps (``ExoController``'s)."""
 
     def __init__(self, params: ControllerParams, excitation: ExcitationParams) -> None:
-        self.params = params
         self.legs = {s: CableExcitation(excitation, params.supervisor) for s in SIDES}
         self.fault: str | None = None
+        self.t = 0.0  # the last period stepped
 
     def on_imu(self, side: str, kin) -> None:
         return None  # standing: the IMUs only calibrate (the master does that)
 
     def step(self, t: float, feedback: dict[str, DriveFeedback]) -> dict[str, LegCommand]:
+        self.t = t
         commands = {}
         for side, leg in self.legs.items():
             speed = leg.step(t, feedback[side])
@@ -71,7 +72,7 @@ class IdentificationCore:
             leg.phase = Phase.FAULT
 
     def request_shutdown(self) -> None:
-        self.trip("the excitation took too long", 0.0, "identification")
+        self.trip("the excitation took too long", self.t, "identification")
 
     @property
     def done(self) -> bool:
@@ -90,8 +91,12 @@ class Identification:
     fault: str | None
     legs: dict[str, LegIdentification]
     device: DeviceModel | None
-    admittance_b: float | None
     simulated_s: float
+
+    @property
+    def admittance_b(self) -> float | None:
+        """Eq. 10's B for the identified device, as its configuration file derives it."""
+        return admittance_for_device(self.device) if self.device is not None else None
 
 
 def excitation_for(params: ControllerParams) -> ExcitationParams:
@@ -108,7 +113,7 @@ def identify_session(
         boot_network(bus, log)
     except BootError as exc:
         log(f"boot failed: {exc}")
-        return None, Identification(f"boot: {exc}", {}, None, None, 0.0)
+        return None, Identification(f"boot: {exc}", {}, None, 0.0)
     excitation = excitation_for(params)
     core = IdentificationCore(params, excitation)
     master = IdentificationMaster(bus, core, plan.DriveScaling(), log=log)  # type: ignore[arg-type]
@@ -116,18 +121,15 @@ def identify_session(
     canopen.Network(bus).nmt.state = "STOPPED"
     fault = master.fault_reason or core.fault
     if fault is not None:
-        return master, Identification(fault, {}, None, None, master.t)
+        return master, Identification(fault, {}, None, master.t)
     try:
         legs = {
-            side: identify_leg(
-                leg.rows, master.dt, FIT_LOW_FORCE_N, params.amplitude_n
-            )
+            side: identify_leg(leg.rows, master.dt, FIT_LOW_FORCE_N, params.amplitude_n)
             for side, leg in core.legs.items()
         }
     except IdentificationError as exc:
-        return master, Identification(f"identification: {exc}", {}, None, None, master.t)
-    b = admittance_for(list(legs.values()))
-    return master, Identification(None, legs, device_model(legs), b, master.t)
+        return master, Identification(f"identification: {exc}", {}, None, master.t)
+    return master, Identification(None, legs, device_model(legs), master.t)
 
 
 def device_model(legs: dict[str, LegIdentification]) -> DeviceModel:

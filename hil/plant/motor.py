@@ -47,7 +47,8 @@ class MotorParams:
     velocity_bandwidth_hz: float = 27.5  # -3 dB bandwidth of the closed velocity loop
     velocity_damping: float = 0.75
     command_delay_ms: float = 1.0  # from the target velocity to the loop's reference
-    #: set by the drive from its dictionary (0x6073 per mille of 0x6075); this is the fallback
+    #: the drive's stored limit: it goes into the drive's dictionary (0x6073 per mille of
+    #: 0x6075) at power-on, and the motor is stepped with whatever the dictionary holds then
     current_limit_a: float = 7.0
     natural_frequency_rad_s: float = field(init=False)
 
