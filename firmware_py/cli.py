@@ -266,7 +266,9 @@ def cmd_experiment_all(args: argparse.Namespace) -> int:
         if status:
             return status
         reports.append((sub_args.out / "report.md").read_text())
-    (out / "report.md").write_text("\n\n".join(reports))
+    from jobs.experiments.protocols import SESSION3_NOTE
+
+    (out / "report.md").write_text("\n\n".join([*reports, f"# Session 3\n\n{SESSION3_NOTE}\n"]))
     print(f"all three in {time.perf_counter() - started:.0f} s: {out}/report.md", file=sys.stderr)
     return 0
 

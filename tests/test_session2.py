@@ -85,11 +85,17 @@ def test_short_session2_bout(tmp_path):
     assert len(row["unperturbed"]["r_shank"]) >= 10
     # the profile is in step with the moment in every cycle (margin: in phase at all)
     assert all(r > 0.5 for kind in ("forward", "backward") for r in row[kind]["r_shank"])
-    assert "r_time" not in row["forward"]  # the time-based baseline is not there yet
+    # the time-based baseline, one r per cycle beside the shank-angle one; in step with the
+    # moment when a cycle is as long as the ones before it (margin: clearly positive)
+    for kind in ("forward", "backward", "unperturbed"):
+        assert len(row[kind]["r_time"]) == len(row[kind]["r_shank"])
+    assert np.mean(row["unperturbed"]["r_time"]) > 0.5
+    assert report["time_based"]["LW"].startswith("Zhang et al. 2017")
     write_outputs(report, tmp_path)
     assert (tmp_path / "fig7_LW.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "metrics.json").read_text())["activities"]["LW"]["legs"]
-    assert "| LW |" in format_report(report)
+    text = format_report(report)
+    assert "| LW |" in text and "Time-based profile" in text
 
 
 def test_all_runs_the_three_studies_into_their_folders(tmp_path, monkeypatch):
@@ -112,4 +118,5 @@ def test_all_runs_the_three_studies_into_their_folders(tmp_path, monkeypatch):
     assert cli.main(["experiment", "all", "--out", str(tmp_path)]) == 0
     assert [s for s, _ in seen] == ["session1", "session2", "speed_change"]
     assert seen[2][1] == tmp_path / "speed-change"
-    assert (tmp_path / "report.md").read_text().count("# ") == 3
+    joined = (tmp_path / "report.md").read_text()
+    assert joined.count("# ") == 4 and "needs people" in joined

@@ -30,6 +30,11 @@ SCORED_CYCLES = 10  # ten assisted cycles after settling
 #: session 1's RMSE, % of the peak desired force (mean, SD)
 PAPER_RMSE = {"LW": (2.80, 0.27), "LR": (7.87, 0.67), "RA": (4.00, 0.47), "RD": (5.27, 0.27)}
 PAPER_SETTLE_CYCLES = (9, 11)
+#: what every experiment report says of session 3
+SESSION3_NOTE = (
+    "Session 3 (metabolic cost and muscle activity with and without assistance) needs people: "
+    "the rig does not emulate a wearer's physiology, so no figure of it is reported here."
+)
 #: session 2's Pearson r of the shank-angle profile against the biological moment (mean)
 PAPER_R = 0.92
 

@@ -17,10 +17,11 @@ in shank angle. A shank-angle profile is in step with such a leg by construction
 rig session 2 tests the estimator's and the events' robustness to the perturbations, not the
 paper's physiological claim that the moment follows the shank angle in people.
 
-**The time-based baseline** the paper compares with (its refs. 46-48, a time-based profile
-for LW, LR and RA) is not here yet: those references are not in the paper's text available
-to this project, and a baseline needs its published parameters, cited. ``r_time`` is left
-out of ``metrics.json`` until it is.
+**The time-based baseline** (``r_time``; LW, LR and RA, none for RD as in the paper): the
+four-parameter curve of ``jobs.experiments.time_based`` over the percent of the cycle a
+time-based controller estimates from its own detected heel strikes and the mean duration of
+the previous strides, with the published timings cited there, correlated with the same moment
+over the same stance.
 """
 
 from __future__ import annotations
@@ -36,8 +37,10 @@ import numpy as np
 from firmware_py.params import ControllerParams
 from hil.rig import SIDES
 from jobs.engine import simulate
-from jobs.experiments.protocols import PAPER_R, SESSION1_ASSIST, Activity
+from jobs.experiments.protocols import PAPER_R, SESSION1_ASSIST, SESSION3_NOTE, Activity
 from jobs.experiments.study import identify_for_study, perturbed_bouts, write_report
+from jobs.experiments.time_based import TIMINGS, DetectedStride, time_based_curve
+from jobs.metrics import _pearson
 from jobs.options import RunOptions
 from jobs.sweep import run_jobs
 
@@ -86,7 +89,7 @@ def run_session2(
         "gait_cycles": gait_cycles,
         **record,
         "activities": {job.activity: r for job, r in zip(jobs, results, strict=True)},
-        "time_based": "not implemented: the published parameters of the paper's refs. 46-48",
+        "time_based": {a: TIMINGS[a].source for a in activities if a in TIMINGS},
         "paper": {"r_shank_mean": PAPER_R, "r_time": PAPER_R_TIME},
     }
 
@@ -94,13 +97,18 @@ def run_session2(
 def perturbed_bout(job: Session2Job) -> dict[str, Any]:
     """A pool's task: one activity's sixty cycles with the program's perturbations."""
     sim = simulate(job.opts, job.params)
+    timing = TIMINGS.get(job.activity)
     legs = {}
     for side in SIDES:
         strides = [s for s in sim.strides(side) if s["assisted"]]
+        keys = {"r_shank": "r_desired", "r_shank_true": "pearson_r"}
+        if timing is not None:
+            for s, (r, lag_ms) in zip(strides, _r_time(sim, side, strides), strict=True):
+                s["r_time"], s["time_peak_lag_ms"] = r, lag_ms
+            keys |= {"r_time": "r_time", "time_peak_lag_ms": "time_peak_lag_ms"}
         legs[side] = {
             kind: {
-                "r_shank": [s["r_desired"] for s in strides if _kind(s) == kind],
-                "r_shank_true": [s["pearson_r"] for s in strides if _kind(s) == kind],
+                key: [s[field] for s in strides if _kind(s) == kind] for key, field in keys.items()
             }
             for kind in KINDS
         }
@@ -112,10 +120,49 @@ def perturbed_bout(job: Session2Job) -> dict[str, Any]:
         "speed": job.opts.speed,
         "slope_deg": job.opts.slope_deg,
         "fault": sim.fault,
+        "time_based": timing.source if timing else None,
         "perturbations": perturbations,
         **legs["left"],  # the perturbed leg: issue 11's keys
         "legs": legs,
     }
+
+
+def time_based_profile(sim, side: str) -> np.ndarray | None:
+    """The time-based baseline over the controller's log times, from the controller's own
+    detected strides (what a time-based controller would know); None where the activity has
+    no published timing (RD)."""
+    timing = TIMINGS.get(sim.rig.config.activity)
+    if timing is None:
+        return None
+    detected = [
+        DetectedStride(s.t_foot_contact, s.t_foot_off) for s in sim.exo.legs[side].tracker.strides
+    ]
+    return time_based_curve(sim.ctrl["t"], detected, timing)
+
+
+def _r_time(sim, side: str, strides: list[dict]) -> list[tuple[float, float]]:
+    """Per stride: r of the time-based profile against the moment over the true stance, and
+    how late its peak comes after the moment's (ms): the reading that says why r moves."""
+    curve = time_based_profile(sim, side)
+    t, truth = sim.ctrl["t"], sim.truth
+    out = []
+    for s in strides:
+        stance = _true_stance(sim, side, s)
+        ts = t[stance]
+        moment = np.interp(ts, truth["t"], truth[f"{side}_moment"])
+        lag_ms = 1000.0 * float(ts[np.argmax(curve[stance])] - ts[np.argmax(moment)])
+        out.append((_pearson(curve[stance], moment), lag_ms))
+    return out
+
+
+def _true_stance(sim, side: str, stride: dict) -> np.ndarray:
+    """The controller log's samples within the stride's true stance (heel strike to foot-off
+    of the emulated leg)."""
+    a, t = stride["t_foot_contact"], sim.ctrl["t"]
+    offs = sim.truth[f"{side}_foot_offs"]
+    fo = offs[(offs > a) & (offs < a + stride["duration"])]
+    end = fo[0] if len(fo) else a + stride["duration"]
+    return (t >= a) & (t <= end)
 
 
 def _kind(stride: dict) -> str:
@@ -123,34 +170,36 @@ def _kind(stride: dict) -> str:
 
 
 def _plot_fig7(job: Session2Job, sim) -> None:
-    """Fig. 7 in spirit: the left leg's perturbed stances, the biological moment and the
-    controller's desired force, each normalised by its own maximum, over the stance time."""
+    """Fig. 7 in spirit: the left leg's perturbed stances, the biological moment, the
+    controller's desired force and the time-based baseline, each normalised by its own
+    maximum, over the stance time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ctrl, truth = sim.ctrl, sim.truth
-    offs = truth["left_foot_offs"]
+    baseline = time_based_profile(sim, "left")
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, kind in zip(axes, ("forward", "backward"), strict=True):
         for s in sim.strides("left"):
             if s["perturbation"] != kind:
                 continue
-            a = s["t_foot_contact"]
-            fo = offs[(offs > a) & (offs < a + s["duration"])]
-            if not len(fo):
-                continue
-            t = ctrl["t"][(ctrl["t"] >= a) & (ctrl["t"] <= fo[0])]
-            f_des = np.interp(t, ctrl["t"], ctrl["left_f_des"])
+            stance = _true_stance(sim, "left", s)
+            t = ctrl["t"][stance]
+            ms = 1000.0 * (t - s["t_foot_contact"])
             moment = np.interp(t, truth["t"], truth["left_moment"])
-            ms = 1000.0 * (t - a)
-            ax.plot(ms, moment / max(moment.max(), 1e-9), color="k", lw=1.2)
-            ax.plot(ms, f_des / max(f_des.max(), 1e-9), color="tab:red", lw=1.2)
+            curves = [(moment, "k"), (ctrl["left_f_des"][stance], "tab:red")]
+            if baseline is not None:
+                curves.append((baseline[stance], "tab:blue"))
+            for curve, color in curves:
+                ax.plot(ms, curve / max(curve.max(), 1e-9), color=color, lw=1.2)
         ax.set(title=f"{kind} perturbation", xlabel="time from heel strike (ms)")
     axes[0].set_ylabel("normalised (own maximum)")
     axes[0].plot([], [], color="k", label="biological moment")
     axes[0].plot([], [], color="tab:red", label="shank-angle profile (desired force)")
+    if baseline is not None:
+        axes[0].plot([], [], color="tab:blue", label="time-based profile")
     axes[0].legend(fontsize=7)
     fig.suptitle(f"session 2, {job.activity} {job.opts.speed} m/s (left leg)")
     fig.tight_layout()
@@ -158,9 +207,36 @@ def _plot_fig7(job: Session2Job, sim) -> None:
     plt.close(fig)
 
 
-def _mean_text(values: Sequence[float | None]) -> str:
+def _mean_text(values: Sequence[float | None], digits: int = 3) -> str:
     kept = [v for v in values if v is not None]
-    return f"{statistics.fmean(kept):.3f} (n {len(kept)})" if kept else "-"
+    return f"{statistics.fmean(kept):.{digits}f} (n {len(kept)})" if kept else "-"
+
+
+_COLUMNS = (
+    ("left", "forward"),
+    ("left", "backward"),
+    ("left", "unperturbed"),
+    ("right", "forward"),
+    ("right", "backward"),
+)
+
+
+def _r_table(report: dict[str, Any], key: str) -> list[str]:
+    lines = [
+        "| activity | perturbations (cycle) | left forward | left backward | left unperturbed "
+        "| right forward | right backward | fault |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for activity, row in report["activities"].items():
+        text = ", ".join(f"{p['kind'][0]}{p['cycle']}" for p in row["perturbations"])
+        cells = [_mean_text(row["legs"][side][kind].get(key, [])) for side, kind in _COLUMNS]
+        lines.append(f"| {activity} | {text} | {' | '.join(cells)} | {row['fault'] or ''} |")
+    return lines
+
+
+def _overall(report: dict[str, Any], key: str, kind: str) -> str:
+    rows = report["activities"].values()
+    return _mean_text([r for row in rows for r in row["legs"]["left"][kind].get(key, [])])
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -171,36 +247,62 @@ def format_report(report: dict[str, Any]) -> str:
         f"{report['gait_cycles']} gait cycles per bout, seed {report['seed']}, device "
         f"'{report['device']['name']}' identified over the bus.",
         "",
-        "Pearson r over the true stance of the controller's shank-angle profile against the",
-        "biological moment, mean over the assisted cycles (left leg: the perturbed one; right:",
-        "its cycle holding the same onset). Paper: shank-angle r mostly above 0.90, mean 0.92;",
-        "time-based 0.86 (forward) and 0.57 (backward).",
+        "Pearson r over the true stance against the biological moment, mean over the assisted",
+        "cycles (left leg: the perturbed one; right: its cycle holding the same onset).",
         "",
-        "| activity | perturbations (cycle) | left forward | left backward | left unperturbed "
-        "| right forward | right backward | fault |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for activity, row in report["activities"].items():
-        text = ", ".join(f"{p['kind'][0]}{p['cycle']}" for p in row["perturbations"])
-        left, right = row["legs"]["left"], row["legs"]["right"]
-        cells = [
-            _mean_text(leg[kind]["r_shank"])
-            for leg, kinds in ((left, KINDS), (right, KINDS[:2]))
-            for kind in kinds
-        ]
-        lines.append(f"| {activity} | {text} | {' | '.join(cells)} | {row['fault'] or ''} |")
-    lines += [
+        "**Shank-angle profile** (the desired force the controller ran; paper: mostly above",
+        "0.90, mean 0.92):",
+        "",
+        *_r_table(report, "r_shank"),
+        "",
+        "**Time-based profile** (paper: mean 0.86 under forward, 0.57 under backward",
+        "perturbations; none for RD):",
+        "",
+        *_r_table(report, "r_time"),
+        "",
+        "Left leg over all activities: shank-angle r forward "
+        f"{_overall(report, 'r_shank', 'forward')}, backward "
+        f"{_overall(report, 'r_shank', 'backward')}; time-based r forward "
+        f"{_overall(report, 'r_time', 'forward')}, backward "
+        f"{_overall(report, 'r_time', 'backward')}, unperturbed "
+        f"{_overall(report, 'r_time', 'unperturbed')}.",
+        "",
+        "The time-based peak after the moment's peak, ms, mean over the left leg's cycles:",
+        "",
+        "| activity | forward | backward | unperturbed |",
+        "|---|---|---|---|",
+        *[
+            f"| {a} | "
+            + " | ".join(_mean_text(row[kind].get("time_peak_lag_ms", []), 0) for kind in KINDS)
+            + " |"
+            for a, row in report["activities"].items()
+            if row["time_based"]
+        ],
+        "",
+        "**Why the time-based r moves as it does on the rig.** The published timings were",
+        "optimised for metabolic benefit, not to mimic the moment: in unperturbed cycles their",
+        "peak comes after the emulated moment's (the lag above). A forward perturbation",
+        "shortens the stance and brings the moment's peak earlier, further from the",
+        "time-based peak; a backward one stretches the stance and delays the moment's peak to",
+        "or past the time-based peak, which makes up for part of the profile's loss of step.",
+        "Where the backward r does not fall below the unperturbed one, this is why: a finding",
+        "of the rig with these timings, not tuned away.",
+        "",
+        "Time-based timings (`jobs/experiments/time_based.py` cites them and what was added):",
+        "",
+        *[f"- {activity}: {source}" for activity, source in report["time_based"].items()],
         "",
         "**What the rig can say.** The emulated leg advances its stance with the belt and its",
         "moment follows the stance, so a shank-angle profile is in step with it by",
         "construction: on the rig, session 2 tests the estimator's and the events' robustness",
-        "to the perturbations, not the paper's physiological claim that the moment follows",
-        "the shank angle in people.",
+        "to the perturbations, and the time-based method's loss of step when a cycle is not",
+        "as long as the ones before it, not the paper's physiological claim that the moment",
+        "follows the shank angle in people.",
         "",
-        "**Not here yet: the time-based baseline** (the paper's refs. 46-48, not in the text",
-        "available to this project; a baseline needs its published parameters, cited).",
+        "Figures: `fig7_<activity>.png` (Fig. 7: the perturbed stances' moment, the",
+        "shank-angle profile and the time-based one).",
         "",
-        "Figures: `fig7_<activity>.png` (Fig. 7: the perturbed stances' moment and profile).",
+        SESSION3_NOTE,
         "",
     ]
     return "\n".join(lines)
