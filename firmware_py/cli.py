@@ -289,11 +289,17 @@ def cmd_hil(args: argparse.Namespace) -> int:
         device=args.device,
     )
 
-    def ready() -> None:
-        print(f"{HIL_READY} on {args.can or 'the configured bus'}", flush=True)
+    def ready(join: str) -> None:  # a serving HIL names the bus others join
+        print(f"{HIL_READY} on {join}", flush=True)
 
     nodes = run_hil(
-        _can_spec(args), make_rig(opts), args.out, args.realtime, args.drive_od, ready=ready
+        _can_spec(args),
+        make_rig(opts),
+        args.out,
+        args.realtime,
+        args.drive_od,
+        ready=ready,
+        bus_log=args.bus_log,
     )
     print(f"HIL done: {nodes.sync_count} SYNCs, {nodes.frames} frames", flush=True)
     return 0
@@ -687,6 +693,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_walk(p)
     _add_can(p)
     p.add_argument("--out", type=Path, metavar="DIR", help="write hil.npz (ground truth) here")
+    p.add_argument(
+        "--bus-log",
+        type=Path,
+        metavar="FILE",
+        help="with --can serve:HOST:PORT: every frame on the bus, in its one order (candump)",
+    )
     p.set_defaults(handler=cmd_hil)
 
     p = sub.add_parser("controller", help="the exoskeleton controller on a CANopen bus")

@@ -34,10 +34,18 @@ def run_hil(
     out_dir: Path | None,
     realtime: bool = False,
     drive_od: Path | None = None,
-    ready: Callable[[], None] = lambda: None,
+    ready: Callable[[str], None] = lambda join: None,
+    bus_log: Path | None = None,
 ) -> HilNodeSet:
+    """Serve the bus ``can_spec`` until the controller stops the network. With
+    ``serve:HOST:PORT`` this process is the hub (``socketcand_server``: ``bus_log`` records
+    every frame); ``ready`` is told the bus others join."""
     quiet_socketcand_client()
-    bus = open_bus(can_spec)
+    serving = (can_spec or "").startswith("serve:")
+    if bus_log is not None and not serving:
+        raise ValueError("--bus-log needs --can serve:HOST:PORT (this process is the hub)")
+    extra = {"log_path": bus_log, "lockstep_log": not realtime} if serving else {}
+    bus = open_bus(can_spec, **extra)
     stop = {"now": False}
 
     def on_term(signum, frame):  # orderly exit on SIGTERM: the log below is still written
@@ -47,7 +55,7 @@ def run_hil(
     try:
         nodes = HilNodeSet(bus, rig, drive_od)
         nodes.attach()
-        ready()
+        ready(getattr(bus, "client_spec", None) or can_spec or "the configured bus")
         nodes.run(lambda: stop["now"], realtime=realtime, idle_timeout_s=IDLE_TIMEOUT_S)
         if out_dir is not None:
             write_truth(out_dir, nodes)

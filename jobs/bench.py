@@ -7,8 +7,9 @@ Three runs of the same walk (level walking, 30 gait cycles by default), one afte
    cycles where both legs assist);
 2. **in one process, plain**: ``exo run --can virtual``'s engine with its bus log, simulated
    seconds per wall second, boot included, and the SYNC loop alone;
-3. **over the hub**: ``exo run``'s default, the hub and two processes (the HIL, the
-   controller) sharing one CPU, with the same ratios and the frames the hub relayed per second.
+3. **over the hub**: ``exo run``'s default, two processes sharing one CPU (the HIL, which
+   serves the hub, and the controller), with the same ratios and the frames the hub relayed
+   per second.
 
 Runs 2 and 3 are repeated (``--repeat``, default 3) and their medians reported with the
 range: on a shared machine one run's speed moves by a fifth from minute to minute. A
@@ -164,7 +165,7 @@ def format_table(result: BenchResult) -> str:
     ]
     if "lockstep_rtf_hub" in f:
         lines += [
-            f"{'lock-step over the hub (3 processes)':44s} {f['lockstep_rtf_hub']:.2f}x real "
+            f"{'lock-step over the hub (HIL serving it)':44s} {f['lockstep_rtf_hub']:.2f}x real "
             f"time ({_range(f, 'lockstep_rtf_hub')}), process start included; the SYNC loop "
             f"{f['lockstep_rtf_hub_loop']:.2f}x",
             f"{'frames through the hub':44s} {f['hub_frames_per_s']:,.0f} frames/s",

@@ -39,6 +39,7 @@ from pathlib import Path
 import can
 
 from firmware_py.canbus.recording import LOG_CHANNEL, SimTimeLogWriter, bus_logger
+from firmware_py.canbus.socketcand_server import frame_text, parse_send
 
 HOST = "127.0.0.1"
 RECEIVE_BUFFER_BYTES = 4 << 20
@@ -88,19 +89,6 @@ class HubStats:
     clients_seen: int = 0
     malformed: int = 0
     started: float = field(default_factory=time.monotonic)
-
-
-def _parse_send(body: bytes) -> tuple[int, bool, bytes]:
-    """``send ID LEN B0 ...`` -> (id, extended, data); raises ValueError when malformed."""
-    parts = body.split()
-    if len(parts) < 3 or parts[0] != b"send":
-        raise ValueError(body)
-    can_id = int(parts[1], 16)
-    length = int(parts[2], 16)
-    data = bytes([int(b, 16) for b in parts[3 : 3 + length]])
-    if not 0 <= length <= 8 or len(data) != length or can_id > 0x1FFFFFFF:
-        raise ValueError(body)
-    return can_id, len(parts[1]) > 3, data
 
 
 class BusHub:
@@ -169,7 +157,7 @@ class BusHub:
     ) -> None:
         if body.startswith(b"send "):
             try:
-                frames.append(_parse_send(body))
+                frames.append(parse_send(body))
             except ValueError:
                 self.stats.malformed += 1
                 client.write(b"< error malformed send >")
@@ -190,15 +178,7 @@ class BusHub:
 
     def _relay(self, sender: _ClientProtocol, frames: list[tuple[int, bool, bytes]]) -> None:
         now = time.time()  # one receive time for the chunk: its frames came in together
-        stamp = b"%.6f" % now
-        out = b"".join(
-            [
-                b"< frame %08X %b %b >" % (can_id, stamp, data.hex().upper().encode())
-                if extended
-                else b"< frame %03X %b %b >" % (can_id, stamp, data.hex().upper().encode())
-                for can_id, extended, data in frames
-            ]
-        )
+        out = frame_text(frames, b"%.6f" % now)
         self.stats.frames += len(frames)
         sender.frames_in += len(frames)
         for c in self._clients:

@@ -2,9 +2,11 @@
 
 Three ways to put the two programs on one bus:
 
-* the default: a local hub (``jobs.bus_hub``, a thread here), the HIL and the controller as
-  **separate processes** joining it with python-can's socketcand client; the hub writes
-  ``bus.log`` in its single frame order;
+* the default: the HIL and the controller as **separate processes** on a local hub that the
+  HIL process itself serves (``--can serve:127.0.0.1:0``, ``socketcand_server``); the
+  controller (and a Rerun listener) join it with python-can's socketcand client, and the HIL
+  writes ``bus.log`` in the bus's single frame order (``exo bus-hub`` is the same hub as a
+  process of its own, for programs started by hand);
 * ``--can socketcan:vcan0`` (or ``can0``): the same two processes on SocketCAN, with a recorder
   on the bus writing ``bus.log``;
 * ``--can virtual``: both in **this process**, one thread, on the in-memory bus
@@ -15,11 +17,11 @@ next SYNC as soon as its cycle is done, so a run is deterministic for a seed and
 machine allows. ``--realtime``: SYNC on the wall clock at 1 kHz.
 
 **Lock-step over processes shares one CPU.** A lock-step cycle is a relay: the controller
-sends, the hub forwards, the HIL computes and answers, the hub forwards, the controller
-computes; only one of the three ever has work. Spread over CPUs, each hand-over wakes an idle
-CPU, which costs ~70 us here (a cross-process round trip: 145 us; on one CPU, 18 us), four
-times a cycle. On one CPU each hand-over is a plain context switch, and the run is about twice
-as fast (``exo bench``). Real-time runs are left to the scheduler.
+sends, the HIL (the hub) computes and answers, the controller computes; only one of them ever
+has work. Spread over CPUs, each hand-over wakes an idle CPU, which costs ~70 us here (a
+cross-process round trip: 145 us; on one CPU, 18 us), twice a cycle. On one CPU each
+hand-over is a plain context switch, and the run is about twice as fast (``exo bench``).
+Real-time runs are left to the scheduler.
 """
 
 from __future__ import annotations
@@ -27,10 +29,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import queue
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -63,6 +63,7 @@ __all__ = [
 ]
 
 HIL_READY = "HIL ready"
+HUB_HOST = "127.0.0.1"
 PROCESS_TIMEOUT_S = 1800.0
 
 
@@ -122,42 +123,14 @@ def viz_listener_command(spec: str, rrd: Path, lockstep: bool) -> list[str]:
     return _exo("viz", "--live", "--can", spec, "--exit-on-stop", "--save", str(rrd), *lock)
 
 
-def _start_hub(log_path: Path, lockstep: bool) -> tuple[int, threading.Thread, list]:
-    from jobs.bus_hub import BusHub
-
-    ready: queue.Queue = queue.Queue()
-    holder: list = []
-
-    def serve() -> None:
-        import asyncio
-
-        hub = BusHub(0, log_path, lockstep_log=lockstep)
-        holder.append(hub)
-
-        async def main() -> None:
-            ready.put(await hub.start())
-            holder.append(asyncio.get_running_loop())
-            await hub.serve()
-
-        asyncio.run(main())
-        hub.close_log()
-
-    thread = threading.Thread(target=serve, name="bus-hub", daemon=True)
-    thread.start()
-    return ready.get(timeout=10), thread, holder
-
-
-def _stop_hub(thread: threading.Thread, holder: list) -> None:
-    hub, loop = holder[0], holder[1]
-    loop.call_soon_threadsafe(hub.stop)
-    thread.join(timeout=10)
-
-
-def _run_processes(opts: RunOptions, spec: str, duration: float) -> None:
+def _run_processes(
+    opts: RunOptions, spec: str, duration: float, hil_extra: tuple[str, ...] = ()
+) -> None:
     """HIL process first (wait for it to listen), the Rerun listener if asked, then the
-    controller; the HIL and the listener end when the controller stops the network."""
+    controller; the HIL and the listener end when the controller stops the network. The HIL's
+    ready line names the bus the others join (a serving HIL's own port)."""
     hil = subprocess.Popen(
-        _exo("hil", "--can", spec, *hil_args(opts)), stdout=subprocess.PIPE, text=True
+        _exo("hil", "--can", spec, *hil_args(opts), *hil_extra), stdout=subprocess.PIPE, text=True
     )
     listener = None
     try:
@@ -165,16 +138,17 @@ def _run_processes(opts: RunOptions, spec: str, duration: float) -> None:
         line = hil.stdout.readline()
         if HIL_READY not in line:
             raise RuntimeError(f"the HIL process did not start: {line.strip()!r}")
+        join = line.strip().rpartition(" on ")[2]
         if opts.viz:
             listener = subprocess.Popen(
-                viz_listener_command(spec, opts.out_dir / "run.rrd", lockstep=not opts.realtime),
+                viz_listener_command(join, opts.out_dir / "run.rrd", lockstep=not opts.realtime),
                 stdout=subprocess.PIPE,
                 text=True,
             )
             assert listener.stdout is not None
             listener.stdout.readline()  # "listening on ...": it has joined the bus
         ctrl = subprocess.run(
-            _exo("controller", "--can", spec, *controller_args(opts, duration)),
+            _exo("controller", "--can", join, *controller_args(opts, duration)),
             timeout=PROCESS_TIMEOUT_S,
             check=False,
         )
@@ -284,13 +258,10 @@ def run_job(opts: RunOptions) -> dict:
     duration = rig.end_s
     started = time.perf_counter()
     with sharing_one_cpu(lockstep_cpu(opts)):
-        if opts.can is None:
-            port, thread, holder = _start_hub(opts.out_dir / "bus.log", not opts.realtime)
-            try:
-                _run_processes(opts, f"socketcand:127.0.0.1:{port}", duration)
-            finally:
-                _stop_hub(thread, holder)
-            transport = "the local hub (separate processes)"
+        if opts.can is None:  # the HIL is the hub (socketcand_server) and writes bus.log
+            bus_log = ("--bus-log", str(opts.out_dir / "bus.log"))
+            _run_processes(opts, f"serve:{HUB_HOST}:0", duration, bus_log)
+            transport = "the HIL's hub (separate processes)"
         elif opts.can.startswith("virtual"):
             _run_in_process(opts, rig, duration)
             transport = "the in-memory bus (one process, one thread)"

@@ -1,4 +1,6 @@
-"""The local bus hub, the controller and the HIL as separate processes, and the bus log."""
+"""The local bus hub (``exo bus-hub``, and the same hub served by a program that takes part in
+the bus: the HIL in ``exo run``), the controller and the HIL as separate processes, and the
+bus log."""
 
 import json
 import queue
@@ -11,17 +13,32 @@ import numpy as np
 import pytest
 
 from firmware_py.canbus import dbc
-from firmware_py.canbus.transport import close_bus
+from firmware_py.canbus.transport import close_bus, open_bus
 from jobs.bus_hub import run_hub
 from jobs.run import RunOptions, run_job
 
 
-@pytest.fixture
-def hub_port():
+def _serving_program(ready: queue.Queue, stop: threading.Event) -> None:
+    """A program that serves the bus and reads it, as the HIL does."""
+    bus = open_bus("serve:127.0.0.1:0")
+    ready.put(bus.client_spec.rpartition(":")[2])
+    while not stop.is_set():
+        bus.recv(0.05)
+    bus.shutdown()
+
+
+@pytest.fixture(params=["bus-hub", "serving-bus"])
+def hub_port(request):
     ready: queue.Queue = queue.Queue()
-    thread = threading.Thread(target=run_hub, kwargs={"port": 0, "ready": ready.put}, daemon=True)
+    stop = threading.Event()
+    if request.param == "bus-hub":
+        target, kwargs = run_hub, {"port": 0, "ready": ready.put}
+    else:
+        target, kwargs = _serving_program, {"ready": ready, "stop": stop}
+    thread = threading.Thread(target=target, kwargs=kwargs, daemon=True)
     thread.start()
-    return ready.get(timeout=10)
+    yield int(ready.get(timeout=10))
+    stop.set()
 
 
 def _client(port):
@@ -83,7 +100,8 @@ def test_hub_answers_bad_commands_without_dropping_the_client(hub_port):
 
 @pytest.fixture(scope="module")
 def hub_run(tmp_path_factory):
-    """The main job on its default transport: hub, HIL process, controller process."""
+    """The main job on its default transport: the HIL process serving the hub, the controller
+    process joining it."""
     out = tmp_path_factory.mktemp("run")
     metrics = run_job(RunOptions(gait_cycles=11, out_dir=out))
     return out, metrics

@@ -8,6 +8,9 @@
     socketcan:CHANNEL            Linux SocketCAN, e.g. socketcan:vcan0 or socketcan:can0
     socketcand:HOST:PORT[:CH]    a socketcand server, or this project's ``exo bus-hub``
                                  (python-can's client, batching: ``socketcand_batching``)
+    serve:HOST:PORT              be the hub: serve the socketcand protocol on HOST:PORT (port
+                                 0: any free one) and take part in the bus
+                                 (``socketcand_server``; ``exo hil`` in ``exo run``)
 
 Without the flag, python-can's conventions apply: the ``CAN_INTERFACE``, ``CAN_CHANNEL``,
 ``CAN_BITRATE`` and ``CAN_CONFIG`` environment variables, then its configuration files.
@@ -23,6 +26,7 @@ import can
 DEFAULT_VIRTUAL_CHANNEL = "exo"
 MEMORY_INTERFACE = "exo_memory"  # firmware_py.canbus.memory_bus, a python-can plugin interface
 SOCKETCAND_INTERFACE = "exo_socketcand"  # firmware_py.canbus.socketcand_batching
+SERVER_INTERFACE = "exo_socketcand_server"  # firmware_py.canbus.socketcand_server
 DEFAULT_SOCKETCAND_CHANNEL = "can0"
 
 
@@ -39,17 +43,21 @@ def parse_can_spec(spec: str) -> dict[str, Any]:
         if not rest:
             raise TransportError("socketcan needs a channel: socketcan:vcan0")
         return {"interface": "socketcan", "channel": rest}
-    if kind == "socketcand":
+    if kind in ("socketcand", "serve"):
         parts = rest.split(":")
         if len(parts) not in (2, 3) or not parts[0]:
-            raise TransportError("socketcand needs a host and a port: socketcand:127.0.0.1:29536")
+            raise TransportError(f"{kind} needs a host and a port: {kind}:127.0.0.1:29536")
         try:
             port = int(parts[1])
         except ValueError:
-            raise TransportError(f"socketcand port {parts[1]!r} is not a number") from None
-        if not 0 < port < 65536:
-            raise TransportError(f"socketcand port {port} is out of range")
+            raise TransportError(f"{kind} port {parts[1]!r} is not a number") from None
+        lowest = 0 if kind == "serve" else 1  # a server may take any free port
+        if not lowest <= port < 65536:
+            raise TransportError(f"{kind} port {port} is out of range")
         channel = parts[2] if len(parts) == 3 else DEFAULT_SOCKETCAND_CHANNEL
+        if kind == "serve":
+            # "listen_port": python-can refuses a "port" of 0 (any free one) in any config
+            return {"interface": SERVER_INTERFACE, "host": parts[0], "listen_port": port}
         return {
             "interface": SOCKETCAND_INTERFACE,
             "host": parts[0],
@@ -58,7 +66,8 @@ def parse_can_spec(spec: str) -> dict[str, Any]:
             "tcp_tune": True,
         }
     raise TransportError(
-        f"unknown bus {spec!r}: use virtual[:CHANNEL], socketcan:CHANNEL or socketcand:HOST:PORT"
+        f"unknown bus {spec!r}: use virtual[:CHANNEL], socketcan:CHANNEL, "
+        "socketcand:HOST:PORT or serve:HOST:PORT"
     )
 
 
@@ -77,6 +86,8 @@ def bus_config(spec: str | None) -> dict[str, Any]:
 def describe(config: dict[str, Any]) -> str:
     if config["interface"] in ("socketcand", SOCKETCAND_INTERFACE):
         return f"socketcand:{config['host']}:{config['port']}"
+    if config["interface"] == SERVER_INTERFACE:
+        return f"serve:{config['host']}:{config['listen_port']}"
     return f"{config['interface']}:{config.get('channel', '')}"
 
 
