@@ -13,6 +13,7 @@ cycle, which the lock-step master may rely on.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 from importlib import resources
@@ -91,6 +92,9 @@ class HilNodeSet(can.Listener):
         self.dt = 1.0 / plan.CONTROL_RATE_HZ
         self.frames = 0
         self.stop_requested = False  # NMT Stop to all nodes: the controller ended the run
+        #: frames a node failed on, with the error: none is expected (the fuzz test holds the
+        #: nodes to it); one is reported and the rig serves on, as the other nodes would
+        self.problems: list[str] = []
         self.truth = TruthRecorder()
 
     def attach(self) -> None:
@@ -113,6 +117,12 @@ class HilNodeSet(can.Listener):
         else:
             for n in self._route(cob):
                 n.on_frame(cob, msg.data)  # a node copies what it keeps
+
+    def _problem(self, msg: can.Message, exc: Exception) -> None:
+        text = f"{msg.arbitration_id:03X}#{bytes(msg.data).hex().upper()}: {exc!r}"
+        self.problems.append(text)
+        if len(self.problems) <= 10:
+            print(f"HIL: a node failed on frame {text}", file=sys.stderr, flush=True)
 
     def _forget_routes(self) -> None:
         self._routes = None
@@ -166,6 +176,9 @@ class HilNodeSet(can.Listener):
                     self.advance_idle(t_at_last_sync + (now - wall_at_last_sync))
                 continue
             last_frame = now
-            self.dispatch(msg)
+            try:
+                self.dispatch(msg)
+            except Exception as exc:  # no frame may take the whole rig down
+                self._problem(msg, exc)
             if msg.arbitration_id == plan.SYNC_COB_ID:
                 wall_at_last_sync, t_at_last_sync = now, self.t

@@ -27,9 +27,11 @@ from pathlib import Path
 import canopen
 from canopen.nmt import NmtSlave
 from canopen.objectdictionary import ObjectDictionary
+from canopen.sdo.exceptions import SdoAbortedError
 
 from firmware_py.canbus import plan
 from firmware_py.canbus.frame import DataFrame
+from hil.nodes.sdo_server import RobustSdoServer
 
 DUMMY_INDICES = frozenset(range(0x0001, 0x0008))
 EMCY_PDO_LENGTH = 0x8210
@@ -50,6 +52,8 @@ class SimTimeNmtSlave(NmtSlave):
         self._on_reset = on_reset
 
     def on_command(self, can_id, data, timestamp) -> None:
+        if len(data) != 2:  # CiA 301's NMT node control is two bytes: anything else is not one
+            return
         cmd, node_id = struct.unpack_from("BB", data)
         if node_id in (self.id, 0) and cmd in (0x81, 0x82):
             self._on_reset(application=cmd == 0x81)
@@ -115,6 +119,8 @@ class EmulatedNode:
         self.node._write_callbacks.remove(old.on_write)
         self.node.nmt = SimTimeNmtSlave(node_id, self.node, self._reset)
         self.node.add_write_callback(self.node.nmt.on_write)
+        # canopen's SDO server crashes on some malformed requests (hil.nodes.sdo_server)
+        self.node.sdo = RobustSdoServer(0x600 + node_id, 0x580 + node_id, self.node)
         self.node.add_write_callback(self._on_od_write)
         self.node.add_read_callback(self._identity)
         self.network: canopen.Network | None = None
@@ -360,24 +366,9 @@ class EmulatedNode:
             for i in range(512):
                 if comm + i not in od:
                     break
-                cob = self._u32(comm + i, 1)
-                if cob & 0x80000000:
-                    continue  # PDO not valid
-                entries = []
-                for s in range(1, self._u8(mapping + i, 0) + 1):
-                    raw = self._u32(mapping + i, s)
-                    entries.append((raw >> 16, (raw >> 8) & 0xFF, (raw & 0xFF) // 8))
-                inhibit = 0.0
-                if target == "t" and self._has(comm + i, 3):
-                    inhibit = self._u16(comm + i, 3) * 1e-4  # 100 us units
-                cfg = _PdoConfig(
-                    cob & 0x7FF,
-                    self._u8(comm + i, 2),
-                    entries,
-                    length=sum(e[2] for e in entries),
-                    writes=self._compile_writes(entries) if target == "r" else (),
-                    inhibit_s=inhibit,
-                )
+                cfg = self._read_pdo(comm + i, mapping + i, target)
+                if cfg is None:
+                    continue
                 if target == "r":
                     self._rpdos[cfg.cob_id] = cfg
                 else:
@@ -388,6 +379,36 @@ class EmulatedNode:
                 node_id, time_ms = (raw >> 16) & 0x7F, raw & 0xFFFF
                 if node_id and time_ms:
                     self._consumed.setdefault(node_id, (time_ms, self.clock_ms))
+
+    def _read_pdo(self, comm: int, mapping: int, target: str) -> _PdoConfig | None:
+        """One PDO as its parameters stand; None where it is not valid, or cannot be: a
+        parameter with no value (Elmo's own DCF gives RPDO 2 no 0x1601:0 until a master
+        writes one) or a mapping longer than a CAN frame carries nothing to send or take."""
+        try:
+            cob = self._u32(comm, 1)
+            if cob & 0x80000000:
+                return None  # PDO not valid
+            entries = []
+            for s in range(1, self._u8(mapping, 0) + 1):
+                raw = self._u32(mapping, s)
+                entries.append((raw >> 16, (raw >> 8) & 0xFF, (raw & 0xFF) // 8))
+            inhibit = 0.0
+            if target == "t" and self._has(comm, 3):
+                inhibit = self._u16(comm, 3) * 1e-4  # 100 us units
+            transmission_type = self._u8(comm, 2)
+        except (SdoAbortedError, KeyError, IndexError, struct.error):
+            return None
+        length = sum(e[2] for e in entries)
+        if length > 8:
+            return None
+        return _PdoConfig(
+            cob & 0x7FF,
+            transmission_type,
+            entries,
+            length=length,
+            writes=self._compile_writes(entries) if target == "r" else (),
+            inhibit_s=inhibit,
+        )
 
     def _compile_writes(
         self, entries: list[tuple[int, int, int]]
