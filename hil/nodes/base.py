@@ -31,6 +31,7 @@ from canopen.sdo.exceptions import SdoAbortedError
 
 from firmware_py.canbus import plan
 from firmware_py.canbus.frame import DataFrame
+from hil.nodes.download_check import check_download
 from hil.nodes.sdo_server import RobustSdoServer
 
 DUMMY_INDICES = frozenset(range(0x0001, 0x0008))
@@ -121,6 +122,7 @@ class EmulatedNode:
         self.node.add_write_callback(self.node.nmt.on_write)
         # canopen's SDO server crashes on some malformed requests (hil.nodes.sdo_server)
         self.node.sdo = RobustSdoServer(0x600 + node_id, 0x580 + node_id, self.node)
+        self.node.sdo.check_download = self.check_download
         self.node.add_write_callback(self._on_od_write)
         self.node.add_read_callback(self._identity)
         self.network: canopen.Network | None = None
@@ -182,6 +184,15 @@ class EmulatedNode:
         self._event_sent.clear()
         self.clear_heartbeat_loss()
         self.device_reset(application)
+
+    def check_download(self, index: int, subindex: int, data: bytes) -> None:
+        """An SDO download, before it is written: CiA 301's and the dictionary's rules
+        (``hil.nodes.download_check``), then the device's own (``check_device_value``)."""
+        check_download(self.node.object_dictionary, self.raw, index, subindex, data)
+        self.check_device_value(index, subindex, data)
+
+    def check_device_value(self, index: int, subindex: int, data: bytes) -> None:
+        """Override: raise ``SdoAbortedError(0x06090030)`` for a value the device refuses."""
 
     def device_reset(self, application: bool) -> None:
         """Override: the device's own state after an NMT reset."""

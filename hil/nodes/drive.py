@@ -24,10 +24,13 @@ import struct
 from pathlib import Path
 from typing import Protocol
 
+from canopen.sdo.exceptions import SdoAbortedError
+
 from firmware_py.canbus import cia402
 from firmware_py.canbus.cia402 import State
 from firmware_py.canbus.plan import DriveScaling, Node
 from hil.nodes.base import ERROR_REGISTER_GENERIC, EmulatedNode
+from hil.nodes.download_check import VALUE_RANGE
 
 I32 = struct.Struct("<i")
 U32 = struct.Struct("<I")
@@ -37,6 +40,8 @@ STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 EMCY_OVERCURRENT = 0x2310
 EMCY_HEARTBEAT_FAULT = 0x8130
 ERROR_REGISTER_CURRENT = 0x02
+SUPPORTED_MODES = (cia402.PROFILE_VELOCITY_MODE,)  # 0x6060 values this emulator runs
+QUICK_STOP_OPTIONS = range(9)  # 0x605A: CiA 402 defines 0-8
 
 
 class CablePort(Protocol):
@@ -91,6 +96,15 @@ class DriveEmulator(EmulatedNode):
             self._update_current_limit()
             self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
+
+    def check_device_value(self, index: int, subindex: int, data: bytes) -> None:
+        """CiA 402: a mode the drive does not run, or a quick-stop option code CiA 402 does not
+        define, is refused (value range, 0x06090030). This emulator runs profile velocity."""
+        value = int.from_bytes(data, "little", signed=True)
+        if (index == 0x6060 and value not in SUPPORTED_MODES) or (
+            index == 0x605A and value not in QUICK_STOP_OPTIONS
+        ):
+            raise SdoAbortedError(VALUE_RANGE)
 
     def on_object_written(self, index: int, subindex: int, data: bytes) -> None:
         if index == 0x6040:

@@ -20,6 +20,7 @@ This server answers as CiA 301 prescribes:
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 
 from canopen.sdo.constants import (
     ABORT_INVALID_COMMAND_SPECIFIER,
@@ -32,8 +33,13 @@ from canopen.sdo.constants import (
     REQUEST_UPLOAD,
     RESPONSE_ABORTED,
 )
-from canopen.sdo.server import SdoServer
+from canopen.sdo.server import SDO_STRUCT, SdoServer
 
+#: a node's check of a download before it is written (``hil.nodes.download_check``)
+DownloadCheck = Callable[[int, int, bytes], None]
+EXPEDITED = 0x02
+SIZE_SPECIFIED = 0x01
+TOGGLE_BIT = 0x10
 SDO_FRAME_BYTES = 8
 NMT_STOPPED = 4
 _INITIATE = (REQUEST_UPLOAD, REQUEST_DOWNLOAD, REQUEST_BLOCK_UPLOAD, REQUEST_BLOCK_DOWNLOAD)
@@ -51,6 +57,7 @@ class RobustSdoServer(SdoServer):
         super().__init__(rx_cobid, tx_cobid, node)
         self.ignored = 0
         self._segmented: int | None = None  # the initiate (upload, download) in progress
+        self.check_download: DownloadCheck = lambda index, subindex, data: None
 
     def on_request(self, can_id: int, data: bytes, timestamp: float) -> None:
         if len(data) != SDO_FRAME_BYTES or self._node.nmt._state == NMT_STOPPED:
@@ -82,6 +89,31 @@ class RobustSdoServer(SdoServer):
             self._segmented = self._buffer = None  # the last segment went out
         elif ccs == REQUEST_SEGMENT_DOWNLOAD and command & NO_MORE_DATA:
             self._segmented = self._buffer = None  # written: a stray segment must not rewrite
+
+    def init_download(self, request: bytes) -> None:
+        command, index, subindex = SDO_STRUCT.unpack_from(request)
+        if command & EXPEDITED:  # the whole value is here: check it before canopen writes it
+            size = 4 - ((command >> 2) & 0x3) if command & SIZE_SPECIFIED else 4
+            data = bytes(request[4 : 4 + size])
+            if not command & SIZE_SPECIFIED:  # unspecified: the object's own size
+                data = data[: self._object_bytes(index, subindex) or size]
+                request = bytes(request[:4]) + data.ljust(4, b"\0")
+            self.check_download(index, subindex, data)
+        super().init_download(request)
+
+    def segmented_download(self, command: int, request: bytes) -> None:
+        if command & NO_MORE_DATA and command & TOGGLE_BIT == self._toggle:
+            last = 8 - ((command >> 1) & 0x7)
+            whole = bytes(self._buffer or b"") + bytes(request[1:last])
+            self.check_download(self._index, self._subindex, whole)
+        super().segmented_download(command, request)
+
+    def _object_bytes(self, index: int, subindex: int) -> int:
+        try:
+            obj = self._node.object_dictionary.get_variable(index, subindex)
+        except (KeyError, TypeError):
+            return 0
+        return len(obj) // 8 if obj is not None and obj.fixed_size else 0
 
     def _abort_request(self, index: int, subindex: int, code: int) -> None:
         self.send_response(struct.pack("<BHBL", RESPONSE_ABORTED, index, subindex, code))
