@@ -190,3 +190,30 @@ def test_short_rpdo_is_an_emcy(booted):
         _sync(bus, 1, nodes)
     codes = {struct.unpack_from("<H", m.data)[0] for m in collector.with_id(0x08A)}
     assert codes == {0x8210}
+
+
+def test_a_failed_boot_leaves_no_drive_enabled():
+    """drive_right ends every controlword in Fault: the boot fails on it, after drive_left was
+    enabled, and drive_left is disabled again before the error is raised."""
+    channel = new_channel()
+
+    def stuck_in_fault(nodes):
+        right = nodes.drives["right"]
+        written = right.on_object_written
+
+        def fault_again(index, subindex, data):
+            written(index, subindex, data)
+            if index == 0x6040:
+                right.inject_fault()
+
+        right.on_object_written = fault_again
+
+    with (
+        hil_on_memory_bus(channel, prepare=stuck_in_fault) as nodes,
+        client_network(channel) as (network, _),
+    ):
+        boot = NetworkBoot(network, log=lambda line: None)
+        with pytest.raises(BootError, match="drive_right"):
+            boot.run()
+        assert nodes.drives["left"].state is State.SWITCH_ON_DISABLED
+        assert not any(d.state is State.OPERATION_ENABLED for d in nodes.drives.values())

@@ -92,12 +92,29 @@ class NetworkBoot:
         for n in self.nodes:
             self.configure_pdos(n)
             self.configure_heartbeat(n)
-        for n in self.nodes:
-            if n.kind == "drive":
+        drives = [n for n in self.nodes if n.kind == "drive"]
+        try:
+            for n in drives:
                 self.power_up_drive(n)
+        except BootError:
+            self.disable_drives(drives)  # one drive failed: none is left enabled
+            raise
         self.network.nmt.state = "OPERATIONAL"
         self.log("NMT start: all nodes operational")
         return reports
+
+    def disable_drives(self, drives: list[plan.Node]) -> None:
+        """After a failed boot: every drive to Switch on disabled (Disable voltage), its motor
+        unpowered and the cable free, whichever state the sequence left it in; a drive that
+        does not answer is named in the log (its own heartbeat consumer is its last guard)."""
+        for n in drives:
+            try:
+                self.remote[n.name].sdo.download(
+                    0x6040, 0, struct.pack("<H", int(Command.DISABLE_VOLTAGE))
+                )
+                self.log(f"{_label(n)}: disabled after the failed boot")
+            except (SdoAbortedError, SdoCommunicationError) as exc:
+                self.log(f"{_label(n)}: could not be disabled after the failed boot: {exc}")
 
     # -- 1. NMT -------------------------------------------------------------------------------
     def reset_and_wait(self, timeout: float = BOOTUP_TIMEOUT_S) -> None:
