@@ -163,6 +163,8 @@ def test_drive_faults_when_the_master_heartbeat_stops(booted):
     assert 1 in drive.heartbeat_lost
     sdo = boot.remote["drive_left"].sdo
     assert struct.unpack("<H", sdo.upload(0x603F, 0))[0] == 0x8130
+    register = sdo.upload(0x1001, 0)[0]  # CiA 301: the generic bit with any error
+    assert register & 0x01 and register & 0x10  # generic, communication
 
 
 def test_rpdo_applies_on_the_next_sync(booted):

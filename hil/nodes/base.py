@@ -307,7 +307,8 @@ class EmulatedNode:
     def emcy(
         self, code: int, register_bits: int = ERROR_REGISTER_GENERIC, data: bytes = b""
     ) -> None:
-        register = self.error_register | register_bits
+        # CiA 301: bit 0 (generic error) is set whenever any error is
+        register = self.error_register | register_bits | ERROR_REGISTER_GENERIC
         self._store(0x1001, 0, bytes([register]))
         history = self._history()
         history.insert(0, code)
