@@ -219,3 +219,20 @@ def test_a_failed_boot_leaves_no_drive_enabled():
             boot.run()
         assert nodes.drives["left"].state is State.SWITCH_ON_DISABLED
         assert not any(d.state is State.OPERATION_ENABLED for d in nodes.drives.values())
+
+
+def test_heartbeat_consumer_starts_with_the_first_heartbeat():
+    """CiA 301: a consumer monitors from the first heartbeat it receives. Configured but never
+    fed, the drive does not fault; fed once and then starved, it faults after its 300 ms."""
+    channel = new_channel()
+    with hil_on_memory_bus(channel) as nodes, client_network(channel) as (network, bus):
+        drive = nodes.drives["left"]
+        sdo = network.add_node(canopen.RemoteNode(drive.node.id, ObjectDictionary())).sdo
+        sdo.download(0x1016, 1, struct.pack("<I", (0x01 << 16) | 300))
+        _sync(bus, 1000, nodes)  # a second with no heartbeat of node 1 at all
+        assert not drive.heartbeat_lost and drive.state is not State.FAULT
+        bus.send(can.Message(arbitration_id=0x701, data=b"\x05", is_extended_id=False))
+        _sync(bus, 300, nodes)
+        assert not drive.heartbeat_lost  # 300 ms since: not yet more than the consumer time
+        _sync(bus, 2, nodes)
+        assert drive.heartbeat_lost == {1}

@@ -38,9 +38,10 @@ class ControllerResult:
     loop_wall_s: float = 0.0  # wall-clock time of the SYNC loop alone
 
 
-def boot_network(bus: can.BusABC, log: Callable[[str], None]) -> list[dict]:
-    """The boot sequence, reading the bus in this thread as the run loop does after it."""
-    reports = NetworkBoot(canopen.Network(bus), log=log).run()
+def boot_network(bus: can.BusABC, log: Callable[[str], None], realtime: bool = False) -> list[dict]:
+    """The boot sequence, reading the bus in this thread as the run loop does after it (in
+    real time with the master's heartbeat on the wall clock meanwhile)."""
+    reports = NetworkBoot(canopen.Network(bus), log=log, realtime=realtime).run()
     return [dataclasses.asdict(r) for r in reports]
 
 
@@ -55,7 +56,7 @@ def control_session(
     """Boot the network on ``bus``, control for ``duration_s``, stop every node. The master
     (its trace and legs) is None when the boot failed."""
     try:
-        boot = boot_network(bus, log)
+        boot = boot_network(bus, log, realtime)
     except BootError as exc:
         log(f"boot failed: {exc}")
         return None, ControllerResult(f"boot: {exc}", 0.0, {}, [])

@@ -38,6 +38,7 @@ STATE_POLL_S = 0.002  # between two reads of a drive's statusword
 DRIVE_HEARTBEAT_CONSUMER_MS = 3 * plan.HEARTBEAT_MS
 PROFILE_ACCELERATION = 2_000_000_000  # counts/s^2 (~930 m/s^2): the velocity loop, not a ramp
 QUICK_STOP_DECELERATION = 20_000_000
+MASTER_NMT_STATE = 0x05  # the controller's heartbeat shows Operational
 
 
 class BootError(RuntimeError):
@@ -66,11 +67,13 @@ class NetworkBoot:
         network: canopen.Network,
         nodes: tuple[plan.Node, ...] = plan.SLAVES,
         log: Callable[[str], None] = lambda _: None,
+        realtime: bool = False,
     ) -> None:
         self.network = network
         self.nodes = nodes
         self.log = log
-        self.pump = BusPump(network)
+        heartbeat_s = plan.HEARTBEAT_MS / 1000.0 if realtime else None
+        self.pump = BusPump(network, self.send_heartbeat, heartbeat_s)
         self.remote: dict[str, canopen.RemoteNode] = {}
         for n in nodes:
             remote = PolledRemoteNode(n.node_id, ObjectDictionary(), self.pump)
@@ -86,12 +89,18 @@ class NetworkBoot:
         if data and data[0] == 0:
             self._bootups.add(can_id - 0x700)
 
+    def send_heartbeat(self) -> None:
+        """The master's own heartbeat (CiA 301: the drives' consumers arm on the first one)."""
+        self.network.send_message(0x700 + plan.CONTROLLER.node_id, bytes([MASTER_NMT_STATE]))
+
     def run(self) -> list[NodeReport]:
+        self.send_heartbeat()  # from the start of boot
         self.reset_and_wait()
         reports = [self.check_identity(n) for n in self.nodes]
         for n in self.nodes:
             self.configure_pdos(n)
             self.configure_heartbeat(n)
+        self.send_heartbeat()  # the consumers just configured arm on it
         drives = [n for n in self.nodes if n.kind == "drive"]
         try:
             for n in drives:

@@ -21,10 +21,32 @@ PUMP_SLICE_S = 0.05  # longest single read while waiting, so deadlines are kept
 
 
 class BusPump:
-    """Reads the network's bus in the caller's thread and hands each frame to canopen."""
+    """Reads the network's bus in the caller's thread and hands each frame to canopen.
 
-    def __init__(self, network: canopen.Network) -> None:
+    ``heartbeat_s``: while it waits, the master's own heartbeat goes out at that wall-clock
+    period (real time, where the drives' consumers count wall time during boot); None in
+    lock-step, where no node's clock moves before the first SYNC and the boot sends its
+    heartbeats at fixed points (``NetworkBoot``), so the bus log stays the same on every
+    transport."""
+
+    def __init__(
+        self,
+        network: canopen.Network,
+        heartbeat: Callable[[], None] | None = None,
+        heartbeat_s: float | None = None,
+    ) -> None:
         self.network = network
+        self.heartbeat = heartbeat
+        self.heartbeat_s = heartbeat_s
+        self._next_beat = time.monotonic()
+
+    def beat_if_due(self) -> None:
+        if self.heartbeat is None or self.heartbeat_s is None:
+            return
+        now = time.monotonic()
+        if now >= self._next_beat:
+            self.heartbeat()
+            self._next_beat = now + self.heartbeat_s
 
     def once(self, timeout: float) -> bool:
         """Read one frame (waiting up to ``timeout``); False when none came."""
@@ -39,10 +61,14 @@ class BusPump:
         """Read frames until ``done()`` or ``timeout`` seconds; returns ``done()``."""
         deadline = time.monotonic() + timeout
         while not done():
+            self.beat_if_due()
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 return done()
-            self.once(min(remaining, PUMP_SLICE_S))
+            slice_s = (
+                PUMP_SLICE_S if self.heartbeat_s is None else min(PUMP_SLICE_S, self.heartbeat_s)
+            )
+            self.once(min(remaining, slice_s))
         return True
 
 

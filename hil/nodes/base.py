@@ -138,8 +138,9 @@ class EmulatedNode:
         # period their inhibit time allows; COB-ID -> the time each last went out
         self._events_due = False
         self._event_sent: dict[int, float] = {}
-        # node id -> (consumer time, ms; the node's clock_ms when its heartbeat was last seen)
-        self._consumed: dict[int, tuple[int, int]] = {}
+        # node id -> (consumer time, ms; the node's clock_ms when its heartbeat was last seen,
+        # None before the first: CiA 301's consumer starts monitoring with the first heartbeat)
+        self._consumed: dict[int, tuple[int, int | None]] = {}
         self.heartbeat_lost: set[int] = set()
         # Raw values by (index, subindex): LocalNode.get_data walks the dictionary and every
         # read callback, too slow for several reads per node per millisecond.
@@ -279,8 +280,8 @@ class EmulatedNode:
             self._next_heartbeat_ms = now + period
         due = self._next_heartbeat_ms if period > 0 else float("inf")
         for node_id, (time_ms, seen) in self._consumed.items():
-            if not time_ms or node_id in self.heartbeat_lost:
-                continue
+            if not time_ms or seen is None or node_id in self.heartbeat_lost:
+                continue  # no consumer, not armed yet, or already reported
             if now - seen > time_ms:
                 self.heartbeat_lost.add(node_id)
                 self.emcy(
@@ -390,7 +391,7 @@ class EmulatedNode:
                 raw = self._u32(0x1016, s)
                 node_id, time_ms = (raw >> 16) & 0x7F, raw & 0xFFFF
                 if node_id and time_ms:
-                    self._consumed.setdefault(node_id, (time_ms, self.clock_ms))
+                    self._consumed.setdefault(node_id, (time_ms, None))
 
     def _read_pdo(self, comm: int, mapping: int, target: str) -> _PdoConfig | None:
         """One PDO as its parameters stand; None where it is not valid, or cannot be: a
@@ -449,8 +450,10 @@ class EmulatedNode:
 
     def _heartbeat_seen(self, node_id: int) -> None:
         if node_id in self._consumed:
-            time_ms, _ = self._consumed[node_id]
+            time_ms, seen = self._consumed[node_id]
             self._consumed[node_id] = (time_ms, self.clock_ms)
+            if seen is None:
+                self._next_clock_check = -1.0  # armed: its deadline joins the clock's checks
 
     def _apply_rpdo(self, cfg: _PdoConfig, data: bytes) -> None:
         if len(data) < cfg.length:
