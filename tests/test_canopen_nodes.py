@@ -10,7 +10,7 @@ import pytest
 from canopen.objectdictionary import ObjectDictionary
 from canopen.sdo.exceptions import SdoAbortedError
 
-from firmware_py.canbus import plan
+from firmware_py.canbus import cia402, plan
 from firmware_py.canbus.cia402 import Command, State
 from firmware_py.master.boot import BootError, NetworkBoot
 from tests.bus_support import client_network, collecting, hil_on_memory_bus, new_channel
@@ -236,3 +236,26 @@ def test_heartbeat_consumer_starts_with_the_first_heartbeat():
         assert not drive.heartbeat_lost  # 300 ms since: not yet more than the consumer time
         _sync(bus, 2, nodes)
         assert drive.heartbeat_lost == {1}
+
+
+def test_statusword_velocity_bits_in_profile_velocity_mode(booted):
+    """CiA 402 pv mode: bit 12 (speed zero) and bit 10 (target reached) once the actual
+    velocity has stayed within the threshold / window for their times (Elmo's defaults: 100
+    counts/s for 20 ms); moving away from zero clears bit 12."""
+    from firmware_py.canbus.codec import CODECS
+
+    nodes, _channel, bus, _boot = booted
+    left = nodes.drives["left"]
+
+    def command(counts_s: int) -> None:
+        data = CODECS["DRIVE_CMD"].pack_raw(counts_s, 0)
+        bus.send(can.Message(arbitration_id=0x181, data=data, is_extended_id=False))
+
+    command(0)
+    _sync(bus, 25, nodes)  # standing: zero speed, zero target, for more than 20 ms
+    assert left.statusword & (1 << 12) and left.statusword & (1 << 10)
+    assert cia402.decode_statusword(left.statusword) is State.OPERATION_ENABLED
+    command(-20_000)  # paying out: the slack cable lets the motor turn freely
+    _sync(bus, 30, nodes)
+    assert not left.statusword & (1 << 12)
+    assert abs(struct.unpack("<i", left.raw(0x606C, 0))[0]) > 100

@@ -49,6 +49,7 @@ SW_WARNING = 1 << 7
 SW_REMOTE = 1 << 9
 SW_TARGET_REACHED = 1 << 10
 SW_INTERNAL_LIMIT = 1 << 11
+SW_SPEED_ZERO = 1 << 12  # profile velocity mode: 1 = speed is (within 0x606F) zero
 
 
 class Command(enum.IntEnum):
@@ -80,6 +81,7 @@ def statusword(
     remote: bool = True,
     target_reached: bool = False,
     internal_limit: bool = False,
+    speed_zero: bool = False,
 ) -> int:
     word = _STATUS_BITS[state]
     if state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED):
@@ -92,6 +94,8 @@ def statusword(
         word |= SW_TARGET_REACHED
     if internal_limit:
         word |= SW_INTERNAL_LIMIT
+    if speed_zero:
+        word |= SW_SPEED_ZERO
     return word
 
 

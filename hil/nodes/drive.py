@@ -80,12 +80,20 @@ class DriveEmulator(EmulatedNode):
         self.current_limit_a = current_limit_a
         self._controlword = 0
         self._last_t: float | None = None
+        # profile velocity mode's statusword bits: since when the actual velocity has been
+        # within the velocity window of the target (bit 10) and within the threshold of 0
+        # (bit 12); None while it is not
+        self._near_target_since: float | None = None
+        self._near_zero_since: float | None = None
+        self._velocity_bits = (False, False)
         self.device_reset(application=True)
 
     # -- dictionary -----------------------------------------------------------------------------
     def device_reset(self, application: bool) -> None:
         if application:
             self.state = State.NOT_READY_TO_SWITCH_ON
+            self._velocity_bits = (False, False)
+            self._near_target_since = self._near_zero_since = None
             self._controlword = 0
             self.velocity_demand = 0.0
             self._store_i8(0x6061, 0)
@@ -170,6 +178,30 @@ class DriveEmulator(EmulatedNode):
             self.velocity_demand = 0.0
         x, v, current = self._measure(dt, powered)
         self._publish(x, v, current)
+        self._update_velocity_bits(t, self.scaling.counts(v))
+
+    def _update_velocity_bits(self, t: float, actual: int) -> None:
+        """CiA 402 profile velocity mode, statusword bit 10 (target reached: the actual
+        velocity within 0x606D of the target for 0x606E ms) and bit 12 (speed: within 0x606F
+        of zero for 0x6070 ms). Outside Operation enabled in this mode both read 0."""
+        if self.state is State.OPERATION_ENABLED and self.mode == cia402.PROFILE_VELOCITY_MODE:
+            target = I32.unpack(self.raw(0x60FF, 0))[0]
+            self._near_target_since = _since(
+                self._near_target_since, t, abs(actual - target) <= self._u16(0x606D, 0)
+            )
+            self._near_zero_since = _since(
+                self._near_zero_since, t, abs(actual) <= self._u16(0x606F, 0)
+            )
+            bits = (
+                _held(self._near_target_since, t, self._u16(0x606E, 0)),
+                _held(self._near_zero_since, t, self._u16(0x6070, 0)),
+            )
+        else:
+            self._near_target_since = self._near_zero_since = None
+            bits = (False, False)
+        if bits != self._velocity_bits:
+            self._velocity_bits = bits
+            self._store_statusword()
 
     def _target_velocity(self) -> float:
         if self.state is State.OPERATION_ENABLED and self.mode == cia402.PROFILE_VELOCITY_MODE:
@@ -200,7 +232,12 @@ class DriveEmulator(EmulatedNode):
 
     def _set_state(self, state: State) -> None:
         self.state = state
-        self._store(0x6041, 0, struct.pack("<H", cia402.statusword(state)))
+        self._store_statusword()
+
+    def _store_statusword(self) -> None:
+        target_reached, speed_zero = self._velocity_bits
+        word = cia402.statusword(self.state, target_reached=target_reached, speed_zero=speed_zero)
+        self._store(0x6041, 0, struct.pack("<H", word))
 
     def _store_i8(self, index: int, value: int) -> None:
         self._store(index, 0, struct.pack("<b", value))
@@ -208,3 +245,14 @@ class DriveEmulator(EmulatedNode):
     @property
     def statusword(self) -> int:
         return struct.unpack("<H", self.raw(0x6041, 0))[0]
+
+
+def _since(since: float | None, t: float, holds: bool) -> float | None:
+    """When a condition began to hold (kept while it holds), None while it does not."""
+    if not holds:
+        return None
+    return t if since is None else since
+
+
+def _held(since: float | None, t: float, time_ms: int) -> bool:
+    return since is not None and 1000.0 * (t - since) >= time_ms - 1e-9
