@@ -40,7 +40,9 @@ STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 EMCY_OVERCURRENT = 0x2310
 EMCY_HEARTBEAT_FAULT = 0x8130
 ERROR_REGISTER_CURRENT = 0x02
-SUPPORTED_MODES = (cia402.PROFILE_VELOCITY_MODE,)  # 0x6060 values this emulator runs
+SUPPORTED_MODES = (cia402.PROFILE_VELOCITY_MODE,)
+#: 0x606D velocity window, 0x606E its time (ms), 0x606F velocity threshold, 0x6070 its time
+VELOCITY_WINDOW_OBJECTS = (0x606D, 0x606E, 0x606F, 0x6070)  # 0x6060 values this emulator runs
 QUICK_STOP_OPTIONS = range(9)  # 0x605A: CiA 402 defines 0-8
 
 
@@ -55,8 +57,9 @@ class CablePort(Protocol):
 
 
 class DriveEmulator(EmulatedNode):
-    # controlword, modes of operation, max current, motor rated current
-    WATCHED_OBJECTS = frozenset({0x6040, 0x6060, 0x6073, 0x6075})
+    # controlword, modes of operation, max current, motor rated current, velocity window and
+    # threshold with their times
+    WATCHED_OBJECTS = frozenset({0x6040, 0x6060, 0x6073, 0x6075, *VELOCITY_WINDOW_OBJECTS})
 
     def __init__(
         self,
@@ -86,6 +89,8 @@ class DriveEmulator(EmulatedNode):
         self._near_target_since: float | None = None
         self._near_zero_since: float | None = None
         self._velocity_bits = (False, False)
+        self._mode = 0
+        self._windows = (0, 0, 0, 0)
         self.device_reset(application=True)
 
     # -- dictionary -----------------------------------------------------------------------------
@@ -102,6 +107,8 @@ class DriveEmulator(EmulatedNode):
             self._store(0x6075, 0, U32.pack(self._stored_rated_ma))
             self._store(0x6073, 0, struct.pack("<H", self._stored_max_permille))
             self._update_current_limit()
+            self._mode = self.mode  # the dictionary's values again, read once
+            self._load_velocity_windows()
             self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
 
@@ -126,8 +133,15 @@ class DriveEmulator(EmulatedNode):
             self._set_state(new)
         elif index == 0x6060:
             self._store(0x6061, 0, bytes(data))
+            self._mode = self.mode
+        elif index in VELOCITY_WINDOW_OBJECTS:
+            self._load_velocity_windows()
         else:
             self._update_current_limit()
+
+    def _load_velocity_windows(self) -> None:
+        """0x606D-0x6070 as numbers, read once per write rather than every cycle."""
+        self._windows = tuple(self._u16(index, 0) for index in VELOCITY_WINDOW_OBJECTS)
 
     def _update_current_limit(self) -> None:
         """CiA 402: 0x6073 is the largest current, per mille of the rated current 0x6075."""
@@ -166,7 +180,8 @@ class DriveEmulator(EmulatedNode):
     def device_step(self, t: float) -> None:
         dt = 0.0 if self._last_t is None else t - self._last_t
         self._last_t = t
-        self.velocity_demand = self._ramp(self.velocity_demand, self._target_velocity(), dt)
+        target = self._target_velocity()
+        self.velocity_demand = self._ramp(self.velocity_demand, target, dt)
         powered = self.state in POWERED
         if self.state in STOPPING and self.velocity_demand == 0.0:
             if self.state is State.FAULT_REACTION_ACTIVE:
@@ -178,23 +193,21 @@ class DriveEmulator(EmulatedNode):
             self.velocity_demand = 0.0
         x, v, current = self._measure(dt, powered)
         self._publish(x, v, current)
-        self._update_velocity_bits(t, self.scaling.counts(v))
+        self._update_velocity_bits(t, self.scaling.counts(v), target)
 
-    def _update_velocity_bits(self, t: float, actual: int) -> None:
+    def _update_velocity_bits(self, t: float, actual: int, target: float) -> None:
         """CiA 402 profile velocity mode, statusword bit 10 (target reached: the actual
         velocity within 0x606D of the target for 0x606E ms) and bit 12 (speed: within 0x606F
         of zero for 0x6070 ms). Outside Operation enabled in this mode both read 0."""
-        if self.state is State.OPERATION_ENABLED and self.mode == cia402.PROFILE_VELOCITY_MODE:
-            target = I32.unpack(self.raw(0x60FF, 0))[0]
+        if self.state is State.OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
+            window, window_ms, threshold, threshold_ms = self._windows
             self._near_target_since = _since(
-                self._near_target_since, t, abs(actual - target) <= self._u16(0x606D, 0)
+                self._near_target_since, t, abs(actual - target) <= window
             )
-            self._near_zero_since = _since(
-                self._near_zero_since, t, abs(actual) <= self._u16(0x606F, 0)
-            )
+            self._near_zero_since = _since(self._near_zero_since, t, abs(actual) <= threshold)
             bits = (
-                _held(self._near_target_since, t, self._u16(0x606E, 0)),
-                _held(self._near_zero_since, t, self._u16(0x6070, 0)),
+                _held(self._near_target_since, t, window_ms),
+                _held(self._near_zero_since, t, threshold_ms),
             )
         else:
             self._near_target_since = self._near_zero_since = None
@@ -204,7 +217,7 @@ class DriveEmulator(EmulatedNode):
             self._store_statusword()
 
     def _target_velocity(self) -> float:
-        if self.state is State.OPERATION_ENABLED and self.mode == cia402.PROFILE_VELOCITY_MODE:
+        if self.state is State.OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
             return float(I32.unpack(self.raw(0x60FF, 0))[0])
         return 0.0  # quick stop, fault reaction, or not enabled: stop
 
