@@ -45,6 +45,18 @@ _fraction = _ranged(float, 1e-9, 0.4, "assistance from above 0 to 0.4 of body we
 _count = _ranged(int, 1, 10**9, "must be a whole number, at least 1")
 _slope = _ranged(float, -15.0, 15.0, "slopes from -15 to 15 deg")
 _stand = _ranged(float, 1.0, 60.0, "standing time from 1 to 60 s")
+
+
+def _fault(text: str) -> str:
+    """A ``--fault`` value, checked here (a usage error, before any process starts)."""
+    from hil.faults import FaultSpecError, parse_fault
+
+    try:
+        return parse_fault(text).text
+    except FaultSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 _bitrate = _ranged(int, 1, 1_000_000, "classic CAN runs at most 1 Mbit/s")
 _port = _ranged(int, 0, 65535, "a port number is 0 to 65535")
 
@@ -127,6 +139,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         config=config,
         device=args.device,
         identify=not args.no_identify,
+        faults=tuple(args.fault),
     )
     if len(args.seed) > 1:
         from jobs.sweep import format_sweep, seed_sweep
@@ -287,6 +300,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
         slope_deg=args.slope,
         stand_s=args.stand,
         device=args.device,
+        faults=tuple(args.fault),
     )
 
     def ready(join: str) -> None:  # a serving HIL names the bus others join
@@ -546,6 +560,15 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
         metavar="FILE",
         help="dictionary of the drive emulators (default: the project's EDS; "
         "e.g. ../shared/eds/elmo_gold.dcf)",
+    )
+    p.add_argument(
+        "--fault",
+        type=_fault,
+        action="append",
+        default=[],
+        metavar="NAME[:ARG][@T]",
+        help="inject a fault at T s of simulated time (repeatable; hil/faults.py): "
+        "drive-emcy, drive-heartbeat, bus-off, loadcell-saturate",
     )
 
 

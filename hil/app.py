@@ -76,4 +76,7 @@ def write_truth(out_dir: Path, nodes: HilNodeSet) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     # uncompressed: compression halves the file (5 to 2.5 MB for 30 cycles) and took a
     # quarter of a second of every run
-    np.savez(out_dir / "hil.npz", **nodes.truth.arrays(nodes.rig))
+    arrays = nodes.truth.arrays(nodes.rig)
+    arrays["fault_names"] = np.asarray([spec.text for spec, _ in nodes.injected], dtype=str)
+    arrays["fault_onsets"] = np.asarray([t for _, t in nodes.injected], dtype=float)
+    np.savez(out_dir / "hil.npz", **arrays)

@@ -23,6 +23,7 @@ import can
 import canopen
 
 from firmware_py.canbus import plan
+from hil.faults import FaultSpec
 from hil.nodes.base import EmulatedNode
 from hil.nodes.drive import DriveEmulator
 from hil.nodes.sensors import ImuNode, LoadCellNode
@@ -96,6 +97,8 @@ class HilNodeSet(can.Listener):
         #: nodes to it); one is reported and the rig serves on, as the other nodes would
         self.problems: list[str] = []
         self.truth = TruthRecorder()
+        self._due_faults = sorted(rig.config.faults, key=lambda f: f.onset_s)
+        self.injected: list[tuple[FaultSpec, float]] = []  # each fault and when it began
 
     def attach(self) -> None:
         """Power on: every node sends its boot-up frame and enters Pre-operational."""
@@ -116,7 +119,8 @@ class HilNodeSet(can.Listener):
                 self.stop_requested = True
         else:
             for n in self._route(cob):
-                n.on_frame(cob, msg.data)  # a node copies what it keeps
+                if not n.bus_off:
+                    n.on_frame(cob, msg.data)  # a node copies what it keeps
 
     def _problem(self, msg: can.Message, exc: Exception) -> None:
         text = f"{msg.arbitration_id:03X}#{bytes(msg.data).hex().upper()}: {exc!r}"
@@ -143,10 +147,31 @@ class HilNodeSet(can.Listener):
     def on_sync(self) -> None:
         self.sync_count += 1
         self.t = self.sync_count * self.dt
+        if self._due_faults and self._due_faults[0].onset_s <= self.t + 1e-9:
+            self._inject_due()
         self.rig.advance(self.t)
         for n in self.nodes:
             n.on_sync(self.t)
         self.truth.record(self.rig, self.t)
+
+    def _inject_due(self) -> None:
+        while self._due_faults and self._due_faults[0].onset_s <= self.t + 1e-9:
+            spec = self._due_faults.pop(0)
+            self.inject(spec)
+            self.injected.append((spec, self.t))
+
+    def inject(self, spec: FaultSpec) -> None:
+        """One fault of ``hil.faults``, now."""
+        if spec.name == "drive-emcy":
+            self.drives[spec.target].inject_fault()
+        elif spec.name == "drive-heartbeat":
+            self.drives[spec.target].heartbeat_muted = True
+        elif spec.name == "bus-off":
+            next(n for n in self.nodes if n.name == spec.target).go_bus_off()
+        elif spec.name == "loadcell-saturate":
+            self.loadcell.saturated.add(SIDES.index(spec.target) + 1)
+        else:
+            raise ValueError(f"no injection for fault {spec.name!r}")
 
     def advance_idle(self, t: float) -> None:
         """Real time without SYNCs: the nodes' clocks still run (heartbeats, consumers)."""

@@ -22,6 +22,7 @@ import numpy as np
 from firmware_py.canbus import plan
 from firmware_py.params import SUBJECTS, Subject
 from hil.device import MOUNTING_SIGN, Device, nominal_device
+from hil.faults import FaultSpec
 from hil.plant.cable import CableState, step_cable
 from hil.plant.human import LegKinematicsTruth, Person, PersonParams
 from hil.plant.motor import MotorState, VelocityLoop, step_motor
@@ -46,6 +47,7 @@ class RigConfig:
     perturb: str = "none"
     stand_s: float = 5.0
     device: Device = field(default_factory=nominal_device)
+    faults: tuple[FaultSpec, ...] = ()  # injected by the node set at their onsets (hil.faults)
 
     def __post_init__(self) -> None:
         if self.activity not in ACTIVITIES:
@@ -109,6 +111,7 @@ class LegWorld:
         )
         self.kin = person.kinematics(side, 0.0)
         self.last_reading = 0.0
+        self.powered = False  # the drive powers the motor (its CiA 402 state), as last stepped
         self._strikes_seen = 0
 
     @property
@@ -132,6 +135,7 @@ class LegWorld:
         self, t: float, dt: float, speed_mm_s: float, powered: bool, current_limit_a: float
     ) -> tuple[float, float, float]:
         """Motor and cable over ``dt``; returns (retraction mm, speed mm/s, current A)."""
+        self.powered = powered
         if dt > 0.0:
             reference = self.delay(speed_mm_s if powered else 0.0)
             if powered:

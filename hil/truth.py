@@ -20,6 +20,7 @@ LEG_SIGNALS = (
     "load_cell",
     "retraction",
     "migration",
+    "powered",
 )
 
 
@@ -37,6 +38,7 @@ def _leg_row(leg: LegWorld) -> tuple[float, ...]:
         leg.last_reading,
         leg.motor.retraction_mm,
         cable.migration_mm,
+        1.0 if leg.powered else 0.0,
     )
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
 from firmware_py.params import SUBJECTS, ControllerParams
 from hil.device import resolve_device
+from hil.faults import parse_fault
 from hil.rig import Rig, RigConfig
 
 
@@ -35,6 +36,7 @@ class RunOptions:
     cpu: int | None = None  # lock-step over processes: the CPU they share (None: the first)
     device: str = "nominal"  # the emulated device: nominal, random (from the seed), FILE.toml
     identify: bool = True  # identify the device over the bus first (unless config has one)
+    faults: tuple[str, ...] = ()  # injected faults, NAME[:ARG][@T] (hil.faults)
 
 
 def controller_config(opts: RunOptions) -> Path:
@@ -62,6 +64,7 @@ def rig_config(opts: RunOptions) -> RigConfig:
         perturb=opts.perturb,
         stand_s=opts.stand_s,
         device=resolve_device(opts.device, opts.seed),
+        faults=tuple(parse_fault(text) for text in opts.faults),
     )
 
 

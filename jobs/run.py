@@ -90,6 +90,8 @@ def hil_args(opts: RunOptions) -> list[str]:
     ]
     if opts.slope_deg is not None:
         args += ["--slope", str(opts.slope_deg)]
+    for fault in opts.faults:
+        args += ["--fault", fault]
     if opts.realtime:
         args.append("--realtime")
     if opts.vendor_dcf is not None:
@@ -321,11 +323,22 @@ def collect_metrics(
         "loop_real_time_ratio": simulated / info["loop_wall_s"] if info["loop_wall_s"] else None,
         "fault": info["fault"],
         "timing": info["timing"],
+        "faults": _faults(truth, ctrl),
         "strides": legs["left"],
         "right_strides": legs["right"],
         "left_summary": summarize(legs["left"]),
         "right_summary": summarize(legs["right"]),
     }
+
+
+def _faults(truth: dict[str, np.ndarray], ctrl: dict[str, np.ndarray]) -> list[dict]:
+    """What each injected fault did (``jobs.fault_report``), from the onsets the HIL kept."""
+    from hil.faults import parse_fault
+    from jobs.fault_report import fault_records
+
+    names, onsets = truth.get("fault_names", ()), truth.get("fault_onsets", ())
+    injected = [(parse_fault(str(n)), float(t)) for n, t in zip(names, onsets, strict=True)]
+    return fault_records(injected, ctrl, truth)
 
 
 def plot_run(opts: RunOptions, ctrl: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> None:

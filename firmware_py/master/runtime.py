@@ -51,6 +51,11 @@ REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 
 # the local hub on 2 cores, 0.6 ms left 19 % of the cycles on stale feedback, 0.75 ms 5 %.
 REALTIME_FEEDBACK_WAIT_S = 0.00075
 SAFE_STATE_SYNCS = 20  # SYNCs sent after a trip so the drives apply the stop
+# ... and on, until every drive's statusword shows its motor unpowered, at most this long after
+# the trip: a drive that went silent is stopped by its own heartbeat consumer (300 ms), and the
+# SYNCs (simulated time in lock-step) give it the time to; issue 12: the master ends in 0.5 s
+SAFE_STATE_MAX_S = 0.45
+UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.FAULT)
 
 
 @dataclass
@@ -208,7 +213,9 @@ class ControllerMaster:
             self._control()
             if self.fault_reason is not None or self.exo.done:
                 after_trip += 1
-                if after_trip > SAFE_STATE_SYNCS:
+                if after_trip > SAFE_STATE_SYNCS and (
+                    self._drives_unpowered() or after_trip * self.dt >= SAFE_STATE_MAX_S
+                ):
                     break
             elif should_stop(self):
                 self.exo.request_shutdown()
@@ -269,6 +276,16 @@ class ControllerMaster:
                 self._receive(msg)
         while (msg := self.bus.recv(0.0)) is not None:
             self._receive(msg)
+
+    def _drives_unpowered(self) -> bool:
+        """This SYNC's feedback shows every drive with its motor unpowered."""
+        for cob in self._fb_cob:
+            raw = self._feedback_raw.get(cob)
+            if raw is None or self._last_seen.get(cob) != self.sync_count:
+                return False
+            if cia402.decode_statusword(self._fb_unpack[cob](raw)[1]) not in UNPOWERED:
+                return False
+        return True
 
     def _feedback_fresh(self) -> bool:
         return all(self._last_seen.get(cob) == self.sync_count for cob in self._required)

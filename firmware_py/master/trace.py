@@ -21,10 +21,11 @@ SIGNALS = (
     "v_ff",
     "velocity",
     "retraction",
+    "fault",
 )
 
 
-FLAGS = frozenset({"stance", "assisting"})  # stored as booleans
+FLAGS = frozenset({"stance", "assisting", "fault"})  # stored as booleans
 COLUMNS = ("t", *(f"{side}_{name}" for side in SIDES for name in SIGNALS))
 
 
@@ -55,6 +56,7 @@ class CycleTrace:
                 c.v_ff,
                 c.velocity_mm_s,
                 fb.retraction_mm,
+                c.mode is Mode.FAULT,
             )
         self.rows.append(tuple(row))
 

@@ -51,9 +51,10 @@ class SimTimeNmtSlave(NmtSlave):
     def __init__(self, node_id: int, local_node, on_reset) -> None:
         super().__init__(node_id, local_node)
         self._on_reset = on_reset
+        self.bus_off = False  # an injected fault: the node takes no frame
 
     def on_command(self, can_id, data, timestamp) -> None:
-        if len(data) != 2:  # CiA 301's NMT node control is two bytes: anything else is not one
+        if len(data) != 2 or self.bus_off:  # NMT node control is two bytes (CiA 301)
             return
         cmd, node_id = struct.unpack_from("BB", data)
         if node_id in (self.id, 0) and cmd in (0x81, 0x82):
@@ -142,6 +143,8 @@ class EmulatedNode:
         # None before the first: CiA 301's consumer starts monitoring with the first heartbeat)
         self._consumed: dict[int, tuple[int, int | None]] = {}
         self.heartbeat_lost: set[int] = set()
+        self.heartbeat_muted = False  # an injected fault: the heartbeat producer stopped
+        self.bus_off = False  # an injected fault: the CAN controller sends and takes nothing
         # Raw values by (index, subindex): LocalNode.get_data walks the dictionary and every
         # read callback, too slow for several reads per node per millisecond.
         self._cache: dict[tuple[int, int], bytes] = {}
@@ -194,6 +197,13 @@ class EmulatedNode:
 
     def check_device_value(self, index: int, subindex: int, data: bytes) -> None:
         """Override: raise ``SdoAbortedError(0x06090030)`` for a value the device refuses."""
+
+    def go_bus_off(self) -> None:
+        """The CAN controller leaves the bus (an injected fault): no frame out, none taken
+        (PDOs, SDO, NMT); the device and its clock run on."""
+        self.bus_off = True
+        self.node.sdo.bus_off = True
+        self.node.nmt.bus_off = True
 
     def device_reset(self, application: bool) -> None:
         """Override: the device's own state after an NMT reset."""
@@ -276,7 +286,8 @@ class EmulatedNode:
         now = self.clock_ms
         period = self.node.nmt.heartbeat_ms
         if period > 0 and now >= self._next_heartbeat_ms:
-            self._send(0x700 + self.node.id, bytes([self.nmt_state]))
+            if not self.heartbeat_muted:
+                self._send(0x700 + self.node.id, bytes([self.nmt_state]))
             self._next_heartbeat_ms = now + period
         due = self._next_heartbeat_ms if period > 0 else float("inf")
         for node_id, (time_ms, seen) in self._consumed.items():
@@ -318,7 +329,7 @@ class EmulatedNode:
         for i, value in enumerate(history, start=1):
             self._store(0x1003, i, struct.pack("<I", value))
         self._store(0x1003, 0, bytes([len(history)]))
-        if self.network is not None:
+        if self.network is not None and not self.bus_off:
             self.node.emcy.send(code, register, data[:5].ljust(5, b"\0"))
 
     def clear_errors(self) -> None:
@@ -492,7 +503,7 @@ class EmulatedNode:
         takes a lock and checks a notifier thread for errors on every frame; a node set is
         driven by one thread and has no notifier, so both are left out (its SDO, NMT and EMCY
         frames still go through canopen)."""
-        if self.network is not None:
+        if self.network is not None and not self.bus_off:
             self.network.bus.send(DataFrame(cob_id, data))
 
     def _store(self, index: int, subindex: int, data: bytes) -> None:

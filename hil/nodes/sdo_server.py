@@ -58,9 +58,10 @@ class RobustSdoServer(SdoServer):
         self.ignored = 0
         self._segmented: int | None = None  # the initiate (upload, download) in progress
         self.check_download: DownloadCheck = lambda index, subindex, data: None
+        self.bus_off = False  # an injected fault: the node takes no frame
 
     def on_request(self, can_id: int, data: bytes, timestamp: float) -> None:
-        if len(data) != SDO_FRAME_BYTES or self._node.nmt._state == NMT_STOPPED:
+        if len(data) != SDO_FRAME_BYTES or self._node.nmt._state == NMT_STOPPED or self.bus_off:
             self.ignored += 1
             return
         command, index, subindex = struct.unpack_from("<BHB", data)

@@ -58,15 +58,22 @@ class ImuNode(EmulatedNode):
             self.request_event_tpdos()
 
 
+FULL_SCALE = struct.pack("<h", 0x7FFF)  # INTEGER16's largest reading
+
+
 class LoadCellNode(EmulatedNode):
     """Both heel load cells, sampled on every SYNC (1 kHz), CiA 404 analog inputs 0x7130."""
 
     def __init__(self, spec: plan.Node, od: str | Path, port: ForcePort, serial: int = 1) -> None:
         super().__init__(spec, od, serial)
         self.port = port
+        self.saturated: set[int] = set()  # an injected fault: channels stuck at full scale
 
     def device_step(self, t: float) -> None:
         for channel, side in ((1, "left"), (2, "right")):
             offset = struct.unpack("<i", self.raw(0x6124, channel))[0] * plan.FORCE_SCALE
             force = self.port.load_cell_force(side, t) - offset
+            if channel in self.saturated:
+                self._store(0x7130, channel, FULL_SCALE)
+                continue
             self._store(0x7130, channel, _i16(force, plan.FORCE_SCALE))
