@@ -3,9 +3,11 @@
 
 * ``detected_at``: the first control period at or after the onset in which the controller had
   either leg in its FAULT mode (None: never);
-* ``safe_at``: the first period from which on, to the end of the run, the rig's truth shows
-  both drives unpowered (stopped and disabled) and both cables under ``SAFE_FORCE_N``;
-* ``peak_force_after_n``: the largest true cable force of either leg after the onset;
+* ``safe_at``: the first period at or after the onset in which the rig's truth shows both
+  drives unpowered (stopped and disabled) and both cables under ``SAFE_FORCE_N``;
+* ``peak_force_after_n``: the largest true cable force of either leg after the onset, and
+  ``peak_force_after_safe_n`` after ``safe_at``: an unpowered gearmotor still drags (the rig's
+  backdrive, 4 mm/s per N), so a fast dorsiflexion pulls a little on a free cable;
 * ``reaction``: the reaction the fault expects (``hil.faults``) and ``met``: whether it came,
   for ``go safe`` within ``DETECTION_BUDGET_S`` of the onset (or the fault's own detection time,
   where CiA 301 sets one: a heartbeat consumer's).
@@ -44,9 +46,10 @@ def _record(spec: FaultSpec, onset: float, ctrl: dict, truth: dict) -> dict:
     safe = np.ones(len(tt), dtype=bool)
     for side in SIDES:
         safe &= (truth[f"{side}_powered"] < 0.5) & (truth[f"{side}_force"] < SAFE_FORCE_N)
-    safe_at = _safe_from(tt, safe, onset)
-    later = tt >= onset
-    peak = max(float(np.max(truth[f"{side}_force"][later], initial=0.0)) for side in SIDES)
+    candidates = np.flatnonzero(safe & (tt >= onset - 1e-9))
+    safe_at = float(tt[candidates[0]]) if len(candidates) else None
+    peak = _peak(truth, tt >= onset)
+    after_safe = None if safe_at is None else _peak(truth, tt >= safe_at)
     budget = DETECTION_BY_PROTOCOL_S.get(spec.name, 0.0) + DETECTION_BUDGET_S
     met = detected_at is not None and safe_at is not None and detected_at - onset <= budget
     return {
@@ -58,12 +61,10 @@ def _record(spec: FaultSpec, onset: float, ctrl: dict, truth: dict) -> dict:
         "reaction": spec.kind.reaction,
         "safe_at": safe_at,
         "peak_force_after_n": peak,
+        "peak_force_after_safe_n": after_safe,
         "met": met,
     }
 
 
-def _safe_from(t: np.ndarray, safe: np.ndarray, onset: float) -> float | None:
-    """The first time at or after ``onset`` from which ``safe`` holds to the end."""
-    unsafe = np.flatnonzero(~safe & (t >= onset))
-    start = unsafe[-1] + 1 if len(unsafe) else int(np.searchsorted(t, onset))
-    return float(t[start]) if start < len(t) and safe[start] else None
+def _peak(truth: dict, window: np.ndarray) -> float:
+    return max(float(np.max(truth[f"{side}_force"][window], initial=0.0)) for side in SIDES)

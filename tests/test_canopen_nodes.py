@@ -154,15 +154,24 @@ def test_state_machine_walk_and_quick_stop(booted):
     assert boot.drive_state(n) is State.SWITCH_ON_DISABLED
 
 
-def test_drive_faults_when_the_master_heartbeat_stops(booted):
-    nodes, _channel, bus, boot = booted
+@pytest.mark.parametrize(("option", "reaction"), [(2, State.SWITCH_ON_DISABLED), (1, State.FAULT)])
+def test_drive_reacts_as_0x6007_says_when_the_master_heartbeat_stops(booted, option, reaction):
+    """0x6007 = 2 (the boot's: disable voltage, the motor free at once) or 1 (Elmo's default:
+    a fault, 0x603F = 0x8130); the EMCY 0x8130 either way."""
+    nodes, channel, bus, boot = booted
     drive = nodes.drives["left"]
-    assert drive.state is State.OPERATION_ENABLED
-    _sync(bus, 400, nodes)  # 400 ms of SYNC with no controller heartbeat (consumer time 300 ms)
-    assert drive.state is State.FAULT
-    assert 1 in drive.heartbeat_lost
     sdo = boot.remote["drive_left"].sdo
-    assert struct.unpack("<H", sdo.upload(0x603F, 0))[0] == 0x8130
+    assert struct.unpack("<h", sdo.upload(0x6007, 0))[0] == 2  # what the boot wrote
+    sdo.download(0x6007, 0, struct.pack("<h", option))
+    assert drive.state is State.OPERATION_ENABLED
+    with collecting(channel) as seen:
+        _sync(bus, 400, nodes)  # 400 ms of SYNC, no controller heartbeat (consumer: 300 ms)
+    assert drive.state is reaction
+    assert 1 in drive.heartbeat_lost
+    (emcy,) = seen.with_id(0x08A)
+    assert struct.unpack_from("<H", emcy.data)[0] == 0x8130
+    if option == 1:
+        assert struct.unpack("<H", sdo.upload(0x603F, 0))[0] == 0x8130
     register = sdo.upload(0x1001, 0)[0]  # CiA 301: the generic bit with any error
     assert register & 0x01 and register & 0x10  # generic, communication
 

@@ -16,7 +16,7 @@ from jobs.fault_report import fault_records
 from jobs.options import RunOptions, controller_params
 from jobs.run import make_rig
 
-ONSET_S = 7.3  # walking since 5 s: mid-gait
+ONSET_S = 12.9  # in the fourth assisted stride's stance, the left cable pulling
 
 
 def test_fault_specs_are_checked():
@@ -34,7 +34,7 @@ def test_fault_specs_are_checked():
 
 
 def _run_with(fault: str):
-    opts = dataclasses.replace(RunOptions(gait_cycles=5), faults=(fault,))
+    opts = dataclasses.replace(RunOptions(gait_cycles=9), faults=(fault,))
     rig = make_rig(opts)
     run = run_engine(rig, controller_params(opts), rig.end_s)
     ctrl = run.master.trace.arrays()
@@ -64,7 +64,9 @@ def test_every_fault_ends_safe_in_time(fault, detection_s, within_budget):
     assert record["detected_at"] is not None
     assert record["detected_at"] - record["onset"] <= detection_s + 1e-9, record
     assert record["safe_at"] is not None, record
-    assert record["safe_at"] - record["onset"] <= 0.5, record  # a drive's consumer: 300 ms
+    # drives unpowered and cables under 5 N: a free gearmotor still drags while the ankle
+    # dorsiflexes, so within the rest of a stance after the detection
+    assert record["safe_at"] - record["detected_at"] <= 0.4, record
     assert run.master.t - record["detected_at"] <= 0.5  # the master ended within 0.5 s
     limit = controller_params(RunOptions()).supervisor.force_limit_n
     assert record["peak_force_after_n"] <= limit

@@ -9,8 +9,9 @@ wrong, so that an operator at the bench knows which cable to check. The order:
    every PDO not in the plan invalidated, so nothing unplanned reaches the bus;
 4. heartbeat: producer time (0x1017) on every node, and on the drives a consumer of the
    controller's heartbeat (0x1016), so a drive faults by itself if the controller dies;
-5. CiA 402 on each drive, by SDO: profile velocity mode (0x6060 = 3), zero target, ramps, then
-   Shutdown, Switch on, Enable operation, each checked on the statusword;
+5. CiA 402 on each drive, by SDO: on a lost connection disable voltage (0x6007 = 2), profile
+   velocity mode (0x6060 = 3), zero target, ramps, then Shutdown, Switch on, Enable operation,
+   each checked on the statusword;
 6. NMT start. The SYNC is the caller's: it also carries time in lock-step.
 
 No thread reads the bus for it: every wait reads the bus in the caller's thread
@@ -39,6 +40,7 @@ DRIVE_HEARTBEAT_CONSUMER_MS = 3 * plan.HEARTBEAT_MS
 PROFILE_ACCELERATION = 2_000_000_000  # counts/s^2 (~930 m/s^2): the velocity loop, not a ramp
 QUICK_STOP_DECELERATION = 20_000_000
 MASTER_NMT_STATE = 0x05  # the controller's heartbeat shows Operational
+ABORT_CONNECTION_DISABLE_VOLTAGE = 2  # CiA 402 0x6007
 
 
 class BootError(RuntimeError):
@@ -182,6 +184,10 @@ class NetworkBoot:
 
     # -- 5. CiA 402 ---------------------------------------------------------------------------
     def power_up_drive(self, n: plan.Node) -> None:
+        # a drive that loses the controller (its heartbeat, or its own bus-off) frees its
+        # motor at once: for a cable, the slack state (Elmo's default, 1, goes through the
+        # fault reaction's deceleration, still pulling)
+        self._download(n, 0x6007, 0, struct.pack("<h", ABORT_CONNECTION_DISABLE_VOLTAGE))
         self._download(n, 0x6060, 0, struct.pack("<b", cia402.PROFILE_VELOCITY_MODE))
         self._download(n, 0x60FF, 0, struct.pack("<i", 0))
         for index, value in (

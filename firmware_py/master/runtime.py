@@ -51,10 +51,12 @@ REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 
 # the local hub on 2 cores, 0.6 ms left 19 % of the cycles on stale feedback, 0.75 ms 5 %.
 REALTIME_FEEDBACK_WAIT_S = 0.00075
 SAFE_STATE_SYNCS = 20  # SYNCs sent after a trip so the drives apply the stop
-# ... and on, until every drive's statusword shows its motor unpowered, at most this long after
-# the trip: a drive that went silent is stopped by its own heartbeat consumer (300 ms), and the
-# SYNCs (simulated time in lock-step) give it the time to; issue 12: the master ends in 0.5 s
+# ... and on, until every drive's statusword shows its motor unpowered and both load cells read
+# the cable slack, at most this long after the trip: a drive that went silent is stopped by
+# its own reaction (0x6007, its heartbeat consumer), and the SYNCs (simulated time in
+# lock-step) give it the time to; issue 12: the master ends within 0.5 s
 SAFE_STATE_MAX_S = 0.45
+SLACK_FORCE_N = 5.0
 UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.FAULT)
 
 
@@ -125,6 +127,7 @@ class ControllerMaster:
         }
         self._cmd_cob = plan.PDO_BY_NAME["DRIVE_CMD"].cob_id
         self._next_heartbeat_check = 0  # no heartbeat can be overdue before this SYNC
+        self._last_feedback: dict[str, DriveFeedback] | None = None
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
         )
@@ -214,7 +217,7 @@ class ControllerMaster:
             if self.fault_reason is not None or self.exo.done:
                 after_trip += 1
                 if after_trip > SAFE_STATE_SYNCS and (
-                    self._drives_unpowered() or after_trip * self.dt >= SAFE_STATE_MAX_S
+                    self._safe_confirmed() or after_trip * self.dt >= SAFE_STATE_MAX_S
                 ):
                     break
             elif should_stop(self):
@@ -277,8 +280,12 @@ class ControllerMaster:
         while (msg := self.bus.recv(0.0)) is not None:
             self._receive(msg)
 
-    def _drives_unpowered(self) -> bool:
-        """This SYNC's feedback shows every drive with its motor unpowered."""
+    def _safe_confirmed(self) -> bool:
+        """This SYNC's feedback shows every drive with its motor unpowered and both cables
+        slack on the load cells."""
+        feedback = self._last_feedback
+        if feedback is None or any(f.force_n >= SLACK_FORCE_N for f in feedback.values()):
+            return False
         for cob in self._fb_cob:
             raw = self._feedback_raw.get(cob)
             if raw is None or self._last_seen.get(cob) != self.sync_count:
@@ -360,7 +367,7 @@ class ControllerMaster:
         return out
 
     def _control(self) -> None:
-        feedback = self._feedback()
+        feedback = self._last_feedback = self._feedback()
         if self.zeroing.calibrated or self.fault_reason is not None:
             commands = self.exo.step(self.t, feedback)
         else:  # standing calibration first: hold the cables where they are

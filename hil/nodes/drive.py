@@ -39,6 +39,8 @@ POWERED = tuple(s for s in State if cia402.drive_is_powered(s))
 STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 EMCY_OVERCURRENT = 0x2310
 EMCY_HEARTBEAT_FAULT = 0x8130
+EMCY_BUS_OFF = 0x8140  # CiA 301: (recovered from) bus off
+ABORT_FAULT, ABORT_DISABLE_VOLTAGE, ABORT_QUICK_STOP = 1, 2, 3  # 0x6007 (0: no action)
 ERROR_REGISTER_CURRENT = 0x02
 SUPPORTED_MODES = (cia402.PROFILE_VELOCITY_MODE,)
 #: 0x606D velocity window, 0x606E its time (ms), 0x606F velocity threshold, 0x6070 its time
@@ -171,10 +173,26 @@ class DriveEmulator(EmulatedNode):
             self._set_state(State.FAULT_REACTION_ACTIVE)
 
     def on_heartbeat_lost(self, node_id: int) -> None:
-        # The EMCY (0x8130) is already sent by the base class; Elmo's default reaction is a fault.
-        self._store(0x603F, 0, struct.pack("<H", EMCY_HEARTBEAT_FAULT))
-        if self.state not in (State.FAULT, State.FAULT_REACTION_ACTIVE):
-            self._set_state(State.FAULT_REACTION_ACTIVE)
+        # the EMCY (0x8130) is already sent by the base class; the reaction is 0x6007's
+        self._connection_lost(EMCY_HEARTBEAT_FAULT)
+
+    def go_bus_off(self) -> None:
+        super().go_bus_off()
+        self._connection_lost(EMCY_BUS_OFF)
+
+    def _connection_lost(self, code: int) -> None:
+        """CiA 402 0x6007, the abort connection option code: what the drive does when it loses
+        its master (a heartbeat it consumes, its own bus-off). 0: nothing; 1: fault (Elmo's
+        default); 2: disable voltage (the motor free at once); 3: quick stop."""
+        option = struct.unpack("<h", self.raw(0x6007, 0))[0]
+        if option == ABORT_FAULT:
+            self._store(0x603F, 0, struct.pack("<H", code))
+            if self.state not in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+                self._set_state(State.FAULT_REACTION_ACTIVE)
+        elif option == ABORT_DISABLE_VOLTAGE and self.state in POWERED:
+            self._set_state(State.SWITCH_ON_DISABLED)
+        elif option == ABORT_QUICK_STOP and self.state is State.OPERATION_ENABLED:
+            self._set_state(State.QUICK_STOP_ACTIVE)
 
     # -- motion ---------------------------------------------------------------------------------
     def device_step(self, t: float) -> None:
