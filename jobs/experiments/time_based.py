@@ -11,18 +11,19 @@ The paper's own sources for these profiles (its refs. 46-48, one per activity) a
 text available to this project; the timings below are published ones we could cite, each with
 what it says and what we had to add:
 
-* **LW**, Zhang, Fiers, Witte, Jackson, Poggensee, Atkeson and Collins, "Human-in-the-loop
-  optimization of exoskeleton assistance during walking", Science 356:1280-1284 (2017),
-  doi:10.1126/science.aal5054: the means of the optimised parameters over participants, peak
-  time 52.9 % of stride, rise time 26.2 % and fall time 9.8 % (onset 26.7 %, offset 62.7 %
-  of the stride, from heel strike).
-* **LR**, Bryan, Franks, Song, Reyes, O'Donovan, Gregorczyk and Collins, "Characterizing the
-  relationship between peak assistance torque and metabolic cost reduction during running
-  with ankle exoskeletons", J NeuroEng Rehabil 19:57 (2022), doi:10.1186/s12984-022-01023-5:
-  optimised peak at 80 % of stance and removal at toe-off (100 % of stance), across
-  participants and torque levels. The onset is not in the abstract we could read: the rise
-  starts at foot strike (0 % of stance) here. Timed over the mean duration of the previous
-  stances, as a stance-based running controller does.
+* **LW**, Zhang et al., "Human-in-the-loop optimization of exoskeleton assistance during
+  walking", Science 356:1280-1284 (2017), doi:10.1126/science.aal5054: the means of the
+  optimised parameters over participants, peak time 52.9 % of stride, rise time 26.2 % and
+  fall time 9.8 % (onset 26.7 %, offset 62.7 % of the stride, from heel strike). These
+  figures are as we know the paper's text; no copy of it was at hand to check them against,
+  so check them before citing a result.
+* **LR**, Bryan et al., "Characterizing the relationship between peak assistance torque and
+  metabolic cost reduction during running with ankle exoskeletons", J NeuroEng Rehabil
+  (2022), doi:10.1186/s12984-022-01023-5: optimised peak at 80 % of stance and removal at
+  toe-off (100 % of stance), across participants and torque levels (read in its published
+  abstract). The onset is not in the abstract: the rise starts at foot strike (0 % of
+  stance) here. Timed over the mean duration of the previous stances, as a stance-based
+  running controller does.
 * **RA**: no published ramp-ascent timing could be read here; a time-based controller without
   a ramp tuning of its own runs its walking timing on the ramp, so RA uses LW's (Zhang 2017).
 * **RD**: none, as in the paper ("we did not find a time-based profile generation method
@@ -71,8 +72,8 @@ BRYAN_2022 = TimeBasedTiming(
     peak=0.80,
     offset=1.0,
     basis="stance",
-    source="Bryan et al. 2022, J NeuroEng Rehabil 19:57 (peak 80 %, off 100 % of stance; "
-    "onset at foot strike assumed)",
+    source="Bryan et al. 2022, J NeuroEng Rehabil, doi:10.1186/s12984-022-01023-5 (peak 80 %, "
+    "off 100 % of stance; onset at foot strike assumed)",
 )
 #: per activity; RD has none (as in the paper)
 TIMINGS: dict[str, TimeBasedTiming] = {"LW": ZHANG_2017, "LR": BRYAN_2022, "RA": ZHANG_2017}
