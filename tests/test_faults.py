@@ -53,8 +53,8 @@ IMU_PERIOD_S = 0.010
         ("loadcell-saturate", 0.020, True),
         ("bus-off:drive_right", 0.020, True),
         ("drive-heartbeat", 3 * plan.HEARTBEAT_MS / 1000.0 + 0.020, True),
-        # a silent IMU is caught by the leg's IMU timeout (on the samples' own time stamps,
-        # which lag by the IMU's latency): issue 12's 20 ms is not met yet (the report says so)
+        # a silent IMU is caught by the leg's IMU timeout (100 ms since the last frame; its
+        # frames arrive up to 24 ms apart): issue 12's 20 ms is not met (the report says so)
         ("bus-off:imu_left", 0.1 + 2 * IMU_PERIOD_S, False),
     ],
 )
