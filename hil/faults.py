@@ -7,7 +7,8 @@ of its definition here, so a report can say whether it was met:
 
 * ``go safe``: the controller detects the fault and brings both legs to the safe state (drives
   stopped and disabled, cable slack);
-* ``hold slack``: nothing to detect on the bus, the cable must stay slack whatever the leg does.
+* ``hold slack``: nothing to detect on the bus, the cable must stay slack whatever the leg does;
+* ``keep assisting``: a degradation the controller must ride through without a trip.
 
 So far (issue 12 names more):
 
@@ -19,6 +20,7 @@ So far (issue 12 names more):
                              nothing; its device runs on (a drive's own heartbeat consumer
                              then faults it)
 ``loadcell-saturate[:SIDE]`` the load cell's channel reads its full scale
+``imu-dropout[:SIDE]``       a fifth of the IMU node's frames never reach the bus
 ============================ ===========================================================
 
 SIDE is ``left`` (default) or ``right``; NODE a node of the plan (default ``drive_left``). T is
@@ -49,7 +51,9 @@ FAULTS: dict[str, FaultKind] = {
     "drive-heartbeat": FaultKind("the drive stops its heartbeat", "go safe", "side"),
     "bus-off": FaultKind("the node's CAN controller goes bus-off", "go safe", "node"),
     "loadcell-saturate": FaultKind("the load cell's channel reads full scale", "go safe", "side"),
+    "imu-dropout": FaultKind("a fifth of the IMU's frames are lost", "keep assisting", "side"),
 }
+IMU_DROPOUT_SHARE = 0.2
 
 
 class FaultSpecError(ValueError):

@@ -10,7 +10,8 @@
   backdrive, 4 mm/s per N), so a fast dorsiflexion pulls a little on a free cable;
 * ``reaction``: the reaction the fault expects (``hil.faults``) and ``met``: whether it came,
   for ``go safe`` within ``DETECTION_BUDGET_S`` of the onset (or the fault's own detection time,
-  where CiA 301 sets one: a heartbeat consumer's).
+  where CiA 301 sets one: a heartbeat consumer's); for ``keep assisting``, no trip and
+  assistance after the onset.
 """
 
 from __future__ import annotations
@@ -51,7 +52,13 @@ def _record(spec: FaultSpec, onset: float, ctrl: dict, truth: dict) -> dict:
     peak = _peak(truth, tt >= onset)
     after_safe = None if safe_at is None else _peak(truth, tt >= safe_at)
     budget = DETECTION_BY_PROTOCOL_S.get(spec.name, 0.0) + DETECTION_BUDGET_S
-    met = detected_at is not None and safe_at is not None and detected_at - onset <= budget
+    if spec.kind.reaction == "keep assisting":  # no trip, and assistance after the onset
+        assisted = np.zeros(len(t), dtype=bool)
+        for side in SIDES:
+            assisted |= ctrl[f"{side}_assisting"].astype(bool)
+        met = detected_at is None and bool((assisted & (t >= onset)).any())
+    else:
+        met = detected_at is not None and safe_at is not None and detected_at - onset <= budget
     return {
         "name": spec.text,
         "description": spec.kind.description,

@@ -71,3 +71,14 @@ def test_every_fault_ends_safe_in_time(fault, detection_s, within_budget):
     limit = controller_params(RunOptions()).supervisor.force_limit_n
     assert record["peak_force_after_n"] <= limit
     assert record["met"] is within_budget
+
+
+def test_a_fifth_of_the_imu_frames_lost_is_ridden_through():
+    """``keep assisting``: with 20 % of one IMU's frames gone from 11 s on, no trip, the
+    events still come (strides still counted on both legs) and assistance goes on."""
+    run, record = _run_with("imu-dropout@11")
+    assert run.master.fault_reason is None and run.master.exo.fault is None
+    assert record["met"] and record["detected_at"] is None
+    for leg in run.master.exo.legs.values():
+        after = [s for s in leg.tracker.strides if s.t_foot_contact > 11.0]
+        assert len(after) >= 2

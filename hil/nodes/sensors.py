@@ -7,6 +7,7 @@ cell's on every SYNC, the IMUs' as their samples arrive.
 
 from __future__ import annotations
 
+import random
 import struct
 from pathlib import Path
 from typing import Protocol
@@ -46,9 +47,14 @@ class ImuNode(EmulatedNode):
         self.side = spec.side
         self.port = port
         self.samples = 0
+        self.drop_share = 0.0  # an injected fault: this share of the frames is lost
+        self._drops = random.Random(spec.node_id)
 
     def device_step(self, t: float) -> None:
         for sample in self.port.imu_arrivals(self.side, t):
+            if self.drop_share and self._drops.random() < self.drop_share:
+                self.samples = (self.samples + 1) & 0xFFFF
+                continue  # sampled, never on the bus
             self._store(0x2100, 1, _i16(sample.shank, plan.IMU_ANGLE_SCALE))
             self._store(0x2100, 2, _i16(sample.shank_rate, plan.IMU_RATE_SCALE))
             self._store(0x2101, 1, _i16(sample.foot, plan.IMU_ANGLE_SCALE))
