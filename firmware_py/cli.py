@@ -568,7 +568,8 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
         default=[],
         metavar="NAME[:ARG][@T]",
         help="inject a fault at T s of simulated time (repeatable; hil/faults.py): "
-        "drive-emcy, drive-heartbeat, bus-off, loadcell-saturate, imu-dropout",
+        "drive-emcy, drive-heartbeat, bus-off, loadcell-saturate, loadcell-impossible, "
+        "imu-dropout",
     )
 
 

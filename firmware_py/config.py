@@ -93,6 +93,7 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "position_tolerance_mm": (0.01, 20.0),
         "move_timeout_s": (0.1, 120.0),
         "force_limit_n": (1.0, 2000.0),
+        "min_force_n": (-500.0, -1.0),
         "min_position_mm": (-1000.0, 0.0),
         "max_position_mm": (0.0, 1000.0),
         "limit_horizon_s": (0.0, 1.0),

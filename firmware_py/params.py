@@ -142,6 +142,9 @@ class SupervisorParams:
     position_tolerance_mm: float = 0.5
     move_timeout_s: float = 5.0
     force_limit_n: float = 350.0  # a measured force above this stops everything
+    # a cable cannot push: a reading below this is the load cell failing (normal runs here read
+    # no less than -1.1 N after zeroing), and it stops everything too
+    min_force_n: float = -25.0
     min_position_mm: float = -80.0  # motor position limits, relative to power-up
     max_position_mm: float = 120.0
     limit_horizon_s: float = 0.02  # speeds that would cross a limit within this are cut

@@ -23,7 +23,7 @@ import can
 import canopen
 
 from firmware_py.canbus import plan
-from hil.faults import IMU_DROPOUT_SHARE, FaultSpec
+from hil.faults import IMPOSSIBLE_FORCE_N, IMU_DROPOUT_SHARE, FaultSpec
 from hil.nodes.base import EmulatedNode
 from hil.nodes.drive import DriveEmulator
 from hil.nodes.sensors import ImuNode, LoadCellNode
@@ -170,6 +170,8 @@ class HilNodeSet(can.Listener):
             next(n for n in self.nodes if n.name == spec.target).go_bus_off()
         elif spec.name == "loadcell-saturate":
             self.loadcell.saturated.add(SIDES.index(spec.target) + 1)
+        elif spec.name == "loadcell-impossible":
+            self.loadcell.stuck_n[SIDES.index(spec.target) + 1] = IMPOSSIBLE_FORCE_N
         elif spec.name == "imu-dropout":
             self.imus[spec.target].drop_share = IMU_DROPOUT_SHARE
         else:

@@ -20,6 +20,7 @@ So far (issue 12 names more):
                              nothing; its device runs on (a drive's own heartbeat consumer
                              then faults it)
 ``loadcell-saturate[:SIDE]`` the load cell's channel reads its full scale
+``loadcell-impossible[:SIDE]`` the channel reads -300 N, a push no cable can give
 ``imu-dropout[:SIDE]``       a fifth of the IMU node's frames never reach the bus
 ============================ ===========================================================
 
@@ -51,9 +52,11 @@ FAULTS: dict[str, FaultKind] = {
     "drive-heartbeat": FaultKind("the drive stops its heartbeat", "go safe", "side"),
     "bus-off": FaultKind("the node's CAN controller goes bus-off", "go safe", "node"),
     "loadcell-saturate": FaultKind("the load cell's channel reads full scale", "go safe", "side"),
+    "loadcell-impossible": FaultKind("the load cell's channel reads -300 N", "go safe", "side"),
     "imu-dropout": FaultKind("a fifth of the IMU's frames are lost", "keep assisting", "side"),
 }
 IMU_DROPOUT_SHARE = 0.2
+IMPOSSIBLE_FORCE_N = -300.0
 
 
 class FaultSpecError(ValueError):

@@ -51,6 +51,7 @@ IMU_PERIOD_S = 0.010
     [
         ("drive-emcy", 0.020, True),
         ("loadcell-saturate", 0.020, True),
+        ("loadcell-impossible:right", 0.020, True),
         ("bus-off:drive_right", 0.020, True),
         ("drive-heartbeat", 3 * plan.HEARTBEAT_MS / 1000.0 + 0.020, True),
         # a silent IMU is caught by the leg's IMU timeout (100 ms since the last frame; its

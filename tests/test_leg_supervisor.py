@@ -101,6 +101,17 @@ def test_force_limit_stops_both_legs(level_walk):
     assert first_fault[0] == first_fault[1]
 
 
+def test_a_pushing_cable_is_a_load_cell_fault():
+    """A cable cannot push: a reading far below zero is the sensor failing, and stops all;
+    the noise about zero of a slack cable (about -1 N here after zeroing) does not."""
+    from firmware_py.core.supervisor import check_limits
+
+    params = SupervisorParams()
+    assert check_limits(params, 0.0, 0.0, -1.5) is None
+    problem = check_limits(params, 0.0, 0.0, -60.0)
+    assert problem is not None and "cannot push" in problem
+
+
 def test_lost_imu_is_a_fault(level_walk):
     exo = ExoController()
     log = run_loop(exo, level_walk, until=5.0)

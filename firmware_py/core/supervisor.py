@@ -76,6 +76,8 @@ def check_limits(
     """A safety limit the measurements break, or None."""
     if force > params.force_limit_n:
         return f"cable force {force:.1f} N above the limit {params.force_limit_n:.1f} N"
+    if force < params.min_force_n:
+        return f"cable force {force:.1f} N: a cable cannot push (the load cell has failed)"
     lo, hi = home + params.min_position_mm, home + params.max_position_mm
     if not lo <= retraction <= hi:
         return (

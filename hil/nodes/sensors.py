@@ -74,6 +74,7 @@ class LoadCellNode(EmulatedNode):
         super().__init__(spec, od, serial)
         self.port = port
         self.saturated: set[int] = set()  # an injected fault: channels stuck at full scale
+        self.stuck_n: dict[int, float] = {}  # an injected fault: channels stuck at a reading
 
     def device_step(self, t: float) -> None:
         for channel, side in ((1, "left"), (2, "right")):
@@ -82,4 +83,5 @@ class LoadCellNode(EmulatedNode):
             if channel in self.saturated:
                 self._store(0x7130, channel, FULL_SCALE)
                 continue
+            force = self.stuck_n.get(channel, force) if self.stuck_n else force
             self._store(0x7130, channel, _i16(force, plan.FORCE_SCALE))
