@@ -32,6 +32,11 @@ from hil.rig import SIDES, Rig
 from hil.truth import TruthRecorder
 
 SDO_REQUEST_BASE = 0x600
+#: no SYNC for this long (wall clock) after SYNCs had come: the controller is gone mid-run
+#: (a normal end stops the network first; longer than the 2 s a lock-step master waits for a
+#: missing PDO before it trips); the rig then runs on alone for ORPHANED_RUN_S
+ORPHANED_AFTER_S = 3.0
+ORPHANED_RUN_S = 1.0
 
 
 def project_eds(name: str) -> Path:
@@ -97,6 +102,7 @@ class HilNodeSet(can.Listener):
         #: nodes to it); one is reported and the rig serves on, as the other nodes would
         self.problems: list[str] = []
         self.truth = TruthRecorder()
+        self.orphaned_at: float | None = None  # when the rig went on without its controller
         self._due_faults = sorted(rig.config.faults, key=lambda f: f.onset_s)
         self.injected: list[tuple[FaultSpec, float]] = []  # each fault and when it began
 
@@ -177,6 +183,20 @@ class HilNodeSet(can.Listener):
         else:
             raise ValueError(f"no injection for fault {spec.name!r}")
 
+    def run_alone(self, duration_s: float) -> None:
+        """The world without its controller: the person walks on and every device runs on
+        its own clock for ``duration_s`` of simulated time, with no SYNC (so no synchronous
+        PDO goes out; heartbeats and EMCYs do), so that what the drives do by themselves
+        (their heartbeat consumers, 0x6007) plays out and the truth records it."""
+        self.orphaned_at = self.t
+        for _ in range(round(duration_s / self.dt)):
+            self.t += self.dt
+            self.rig.advance(self.t)
+            for n in self.nodes:
+                n.advance(self.t)
+                n.device_step(self.t)
+            self.truth.record(self.rig, self.t)
+
     def advance_idle(self, t: float) -> None:
         """Real time without SYNCs: the nodes' clocks still run (heartbeats, consumers)."""
         for n in self.nodes:
@@ -197,6 +217,9 @@ class HilNodeSet(can.Listener):
             now = time.monotonic()
             if msg is None:
                 if idle_timeout_s is not None and now - last_frame > idle_timeout_s:
+                    return
+                if self.sync_count and now - wall_at_last_sync > ORPHANED_AFTER_S:
+                    self.run_alone(ORPHANED_RUN_S)  # the controller is gone mid-run
                     return
                 if realtime and self.sync_count:
                     # the SYNC stream stopped: the nodes' clocks run on from the last SYNC, so
