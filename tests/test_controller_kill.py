@@ -1,10 +1,12 @@
-"""The controller killed mid-run (SIGKILL, no chance to clean up): the bus log, which the HIL
-serving the hub writes, is complete; the drives stop on their own (their consumer of the
-controller's heartbeat, 300 ms, then 0x6007: disable voltage); the rig, run on alone by the
-HIL, records it."""
+"""The controller's end, however it comes. Killed mid-run (SIGKILL, no chance to clean up): the
+bus log, which the HIL serving the hub writes, is complete; the drives stop on their own
+(their consumer of the controller's heartbeat, 300 ms, then 0x6007: disable voltage); the rig,
+run on alone by the HIL, records it. Terminated (SIGTERM) or broken by an exception: the
+drives to the safe state first, then its own log written."""
 
 from __future__ import annotations
 
+import json
 import re
 import signal
 import subprocess
@@ -17,6 +19,7 @@ from firmware_py.canbus import plan
 
 CANDUMP_LINE = re.compile(r"^\(\d+\.\d{6}\) can0 [0-9A-F]{3}#([0-9A-F]{2})* R$")
 CONSUMER_S = 3 * plan.HEARTBEAT_MS / 1000.0
+CONTROLLER = ["controller", "--duration", "50", "--config", "emulated_rig"]
 
 
 def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
@@ -30,7 +33,7 @@ def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
     try:
         join = hil.stdout.readline().strip().rpartition(" on ")[2]
         ctrl = subprocess.Popen(
-            [*exo, "controller", "--can", join, "--duration", "50", "--config", "emulated_rig"],
+            [*exo, *CONTROLLER, "--can", join],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
@@ -53,3 +56,75 @@ def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
     stopped = t[np.flatnonzero(unpowered & (t > last_sync))[0]]
     assert stopped - last_sync <= CONSUMER_S + 0.02  # the drives' own consumers
     assert np.all(unpowered[t >= stopped])  # and they stay stopped
+
+
+def test_sigterm_stops_the_drives_first_and_the_log_is_written(tmp_path):
+    """SIGTERM (or SIGINT) to the controller: a trip at the next cycle, the safe-state SYNCs,
+    NMT Stopped, and its own log written as at any end."""
+    exo = [sys.executable, "-m", "firmware_py.cli"]
+    serve = ["--can", "serve:127.0.0.1:0", "--bus-log", str(tmp_path / "bus.log")]
+    hil = subprocess.Popen(
+        [*exo, "hil", *serve, "--out", str(tmp_path), "--gait-cycles", "40"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        join = hil.stdout.readline().strip().rpartition(" on ")[2]
+        out = tmp_path / "controller"
+        ctrl = subprocess.Popen(
+            [*exo, *CONTROLLER, "--can", join, "--out", str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        time.sleep(6.0)
+        ctrl.send_signal(signal.SIGTERM)
+        assert ctrl.wait(timeout=30) == 1  # a fault's status: it did not finish its run
+        assert hil.wait(timeout=60) == 0
+    finally:
+        for proc in (hil, ctrl):
+            if proc.poll() is None:
+                proc.kill()
+    result = json.loads((out / "controller.json").read_text())
+    assert result["fault"] == "stopped by SIGTERM"
+    ctrl_log = np.load(out / "controller.npz")
+    truth = np.load(tmp_path / "hil.npz")
+    stopped_at = ctrl_log["t"][np.argmax(ctrl_log["left_fault"])]
+    assert stopped_at > 6.0
+    t = truth["t"]
+    after = t > stopped_at + 0.005  # the disable applies at the next SYNCs
+    assert np.all(truth["left_powered"][after] < 0.5) and np.all(
+        truth["right_powered"][after] < 0.5
+    )
+    assert t[-1] - stopped_at <= 0.5  # the controller ended within 0.5 s of the stop
+
+
+def test_an_exception_in_the_loop_disables_the_drives_and_keeps_the_record():
+    from jobs.engine import run_engine
+    from jobs.options import RunOptions, controller_params
+    from jobs.run import make_rig
+
+    opts = RunOptions(gait_cycles=6)
+    rig = make_rig(opts)
+
+    def broken_after_8_s(master_step):
+        def step(self, t, feedback):
+            if t > 8.0:
+                raise RuntimeError("a bug in the control law")
+            return master_step(self, t, feedback)
+
+        return step
+
+    from firmware_py.core.exo import ExoController
+
+    original = ExoController.step
+    ExoController.step = broken_after_8_s(original)
+    try:
+        run = run_engine(rig, controller_params(opts), rig.end_s)
+    finally:
+        ExoController.step = original
+    assert "a bug in the control law" in run.result.fault
+    assert len(run.master.trace.rows) > 7000  # the record up to the failure is kept
+    truth = run.nodes.truth.arrays(rig)
+    last = truth["t"] > truth["t"][-1] - 0.0005
+    for side in ("left", "right"):
+        assert np.all(truth[f"{side}_powered"][last] < 0.5)

@@ -11,9 +11,13 @@ This is what would run on the exoskeleton's embedded controller (``--can socketc
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
-from collections.abc import Callable
+import signal
+import threading
+import traceback
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import can
@@ -63,7 +67,14 @@ def control_session(
     master = ControllerMaster(
         bus, ExoController(params), scaling or plan.DriveScaling(), realtime=realtime, log=log
     )
-    master.run(lambda m: m.t >= duration_s, max_seconds=duration_s + 30.0)
+    try:
+        with _signals_stop(master):
+            master.run(lambda m: m.t >= duration_s, max_seconds=duration_s + 30.0)
+    except Exception as exc:
+        # the loop failed: the drives safe first, then the record (the caller writes it)
+        master.emergency_stop()
+        master.fault_reason = master.fault_reason or f"controller error: {exc!r}"
+        log(f"FAULT: the control loop failed; drives disabled\n{traceback.format_exc()}")
     canopen.Network(bus).nmt.state = "STOPPED"  # end of run: every node to NMT Stopped
     result = ControllerResult(
         master.fault_reason or _leg_fault(master),
@@ -73,6 +84,26 @@ def control_session(
         master.loop_wall_s,
     )
     return master, result
+
+
+@contextlib.contextmanager
+def _signals_stop(master: ControllerMaster) -> Iterator[None]:
+    """SIGINT and SIGTERM stop the run as a fault does: the drives to the safe state first,
+    then the session ends normally and its log is written (the default handlers would end
+    the process with the drives enabled and the log unwritten)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame) -> None:
+        master.request_stop(f"stopped by {signal.Signals(signum).name}")
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def run_controller(

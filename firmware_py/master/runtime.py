@@ -128,6 +128,7 @@ class ControllerMaster:
         self._cmd_cob = plan.PDO_BY_NAME["DRIVE_CMD"].cob_id
         self._next_heartbeat_check = 0  # no heartbeat can be overdue before this SYNC
         self._last_feedback: dict[str, DriveFeedback] | None = None
+        self._stop_request: str | None = None  # a signal's: a trip at the next cycle
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
         )
@@ -206,6 +207,8 @@ class ControllerMaster:
         previous = None
         after_trip = 0
         while self.t < max_seconds:
+            if self._stop_request is not None and self.fault_reason is None:
+                self.trip(self._stop_request)
             if self.realtime:
                 previous = self._wait_wall_clock(start, previous)
             self.sync_count += 1  # frames from here on answer this SYNC
@@ -434,6 +437,24 @@ class ControllerMaster:
             )
 
     # -- safe state -----------------------------------------------------------------------------
+    def emergency_stop(self) -> None:
+        """When the loop itself has failed (an exception): zero velocity and Disable voltage to
+        both drives at once, with a SYNC so that the synchronous command applies; nothing
+        here may depend on the state that failed."""
+        self._send(self._cmd_cob, CODECS["DRIVE_CMD"].pack_raw(0, 0))
+        for side in SIDES:
+            name = f"DRIVE_CTRL_{side.upper()}"
+            self._send(
+                plan.PDO_BY_NAME[name].cob_id, CODECS[name].pack_raw(int(Command.DISABLE_VOLTAGE))
+            )
+            self._controlword[side] = int(Command.DISABLE_VOLTAGE)
+        self.bus.send(self._sync_msg)
+
+    def request_stop(self, reason: str) -> None:
+        """Safe to call from a signal handler: the next cycle trips with ``reason``, the
+        safe-state SYNCs run, and the run ends as after any trip (its log then written)."""
+        self._stop_request = reason
+
     def trip(self, reason: str) -> None:
         """Both legs to the safe state; the first reason is kept."""
         if self.fault_reason is None:
