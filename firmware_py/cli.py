@@ -569,7 +569,7 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
         metavar="NAME[:ARG][@T]",
         help="inject a fault at T s of simulated time (repeatable; hil/faults.py): "
         "drive-emcy, drive-heartbeat, bus-off, loadcell-saturate, loadcell-impossible, "
-        "imu-dropout",
+        "imu-dropout, imu-freeze",
     )
 
 

@@ -178,6 +178,8 @@ class HilNodeSet(can.Listener):
             self.loadcell.saturated.add(SIDES.index(spec.target) + 1)
         elif spec.name == "loadcell-impossible":
             self.loadcell.stuck_n[SIDES.index(spec.target) + 1] = IMPOSSIBLE_FORCE_N
+        elif spec.name == "imu-freeze":
+            self.imus[spec.target].frozen = True
         elif spec.name == "imu-dropout":
             self.imus[spec.target].drop_share = IMU_DROPOUT_SHARE
         else:

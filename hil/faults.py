@@ -22,6 +22,7 @@ So far (issue 12 names more):
 ``loadcell-saturate[:SIDE]`` the load cell's channel reads its full scale
 ``loadcell-impossible[:SIDE]`` the channel reads -300 N, a push no cable can give
 ``imu-dropout[:SIDE]``       a fifth of the IMU node's frames never reach the bus
+``imu-freeze[:SIDE]``        the IMU node's frames go on, all with its last values
 ============================ ===========================================================
 
 SIDE is ``left`` (default) or ``right``; NODE a node of the plan (default ``drive_left``). T is
@@ -53,6 +54,7 @@ FAULTS: dict[str, FaultKind] = {
     "bus-off": FaultKind("the node's CAN controller goes bus-off", "go safe", "node"),
     "loadcell-saturate": FaultKind("the load cell's channel reads full scale", "go safe", "side"),
     "loadcell-impossible": FaultKind("the load cell's channel reads -300 N", "go safe", "side"),
+    "imu-freeze": FaultKind("the IMU's frames repeat its last values", "go safe", "side"),
     "imu-dropout": FaultKind("a fifth of the IMU's frames are lost", "keep assisting", "side"),
 }
 IMU_DROPOUT_SHARE = 0.2

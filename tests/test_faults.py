@@ -54,6 +54,8 @@ IMU_PERIOD_S = 0.010
         ("loadcell-impossible:right", 0.020, True),
         ("bus-off:drive_right", 0.020, True),
         ("drive-heartbeat", 3 * plan.HEARTBEAT_MS / 1000.0 + 0.020, True),
+        # a frozen IMU: two repeats of its frame, 10 ms apart (arrivals up to 24 ms apart)
+        ("imu-freeze", 2 * 0.024 + 0.001, True),
         # a silent IMU is caught by the leg's IMU timeout (100 ms since the last frame; its
         # frames arrive up to 24 ms apart): issue 12's 20 ms is not met (the report says so)
         ("bus-off:imu_left", 0.1 + 2 * IMU_PERIOD_S, False),

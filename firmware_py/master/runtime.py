@@ -50,12 +50,17 @@ REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 
 # control step takes ~0.15 ms) for the command to reach the drives before the next SYNC. Over
 # the local hub on 2 cores, 0.6 ms left 19 % of the cycles on stale feedback, 0.75 ms 5 %.
 REALTIME_FEEDBACK_WAIT_S = 0.00075
-SAFE_STATE_SYNCS = 20  # SYNCs sent after a trip so the drives apply the stop
-# ... and on, until every drive's statusword shows its motor unpowered and both load cells read
-# the cable slack, at most this long after the trip: a drive that went silent is stopped by
-# its own reaction (0x6007, its heartbeat consumer), and the SYNCs (simulated time in
-# lock-step) give it the time to; issue 12: the master ends within 0.5 s
+# after a trip: SYNCs until every drive's statusword has shown its motor unpowered and both
+# load cells the cable slack for this many in a row, at most SAFE_STATE_MAX_S after the trip:
+# a drive that went silent is stopped by its own reaction (0x6007, its heartbeat consumer),
+# and the SYNCs (simulated time in lock-step) give it the time to; issue 12: the master ends
+# within 0.5 s
+SAFE_STATE_SYNCS = 20
 SAFE_STATE_MAX_S = 0.45
+# an IMU frame the same as the one before, to the last bit, twice in a row: a frozen sensor
+# (its noise, 10 bits and more on every field here, makes a true repeat of all four fields
+# about a one-in-a-million event, and two in a row never happen)
+FROZEN_IMU_REPEATS = 2
 SLACK_FORCE_N = 5.0
 UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.FAULT)
 
@@ -129,6 +134,8 @@ class ControllerMaster:
         self._next_heartbeat_check = 0  # no heartbeat can be overdue before this SYNC
         self._last_feedback: dict[str, DriveFeedback] | None = None
         self._stop_request: str | None = None  # a signal's: a trip at the next cycle
+        self._imu_last: dict[str, bytes] = {}
+        self._imu_repeats = {side: 0 for side in SIDES}
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
         )
@@ -173,6 +180,15 @@ class ControllerMaster:
 
     # -- IMU ------------------------------------------------------------------------------------
     def _on_imu(self, side: str, data: bytes) -> None:
+        frame = bytes(data)
+        if frame == self._imu_last.get(side):
+            self._imu_repeats[side] += 1
+            if self._imu_repeats[side] >= FROZEN_IMU_REPEATS and self.fault_reason is None:
+                repeats = self._imu_repeats[side] + 1
+                self.trip(f"{plan.imu(side).name}: {repeats} identical frames in a row (frozen)")
+        else:
+            self._imu_repeats[side] = 0
+            self._imu_last[side] = frame
         shank, shank_rate, foot, foot_rate = CODECS[f"IMU_{side.upper()}"].unpack(data)
         cal = self.zeroing.calibrations.get(side)
         if cal is None:
@@ -205,7 +221,7 @@ class ControllerMaster:
         """Send SYNCs until ``should_stop`` says so, the run ends (DONE) or it faults."""
         start = time.perf_counter()
         previous = None
-        after_trip = 0
+        after_trip = safe_for = 0
         while self.t < max_seconds:
             if self._stop_request is not None and self.fault_reason is None:
                 self.trip(self._stop_request)
@@ -219,9 +235,8 @@ class ControllerMaster:
             self._control()
             if self.fault_reason is not None or self.exo.done:
                 after_trip += 1
-                if after_trip > SAFE_STATE_SYNCS and (
-                    self._safe_confirmed() or after_trip * self.dt >= SAFE_STATE_MAX_S
-                ):
+                safe_for = safe_for + 1 if self._safe_confirmed() else 0
+                if safe_for >= SAFE_STATE_SYNCS or after_trip * self.dt >= SAFE_STATE_MAX_S:
                     break
             elif should_stop(self):
                 self.exo.request_shutdown()

@@ -48,6 +48,7 @@ class ImuNode(EmulatedNode):
         self.port = port
         self.samples = 0
         self.drop_share = 0.0  # an injected fault: this share of the frames is lost
+        self.frozen = False  # an injected fault: the sensor repeats its last values
         self._drops = random.Random(spec.node_id)
 
     def device_step(self, t: float) -> None:
@@ -55,6 +56,9 @@ class ImuNode(EmulatedNode):
             if self.drop_share and self._drops.random() < self.drop_share:
                 self.samples = (self.samples + 1) & 0xFFFF
                 continue  # sampled, never on the bus
+            if self.frozen:  # the frame goes out, with the values of the last one
+                self.request_event_tpdos()
+                continue
             self._store(0x2100, 1, _i16(sample.shank, plan.IMU_ANGLE_SCALE))
             self._store(0x2100, 2, _i16(sample.shank_rate, plan.IMU_RATE_SCALE))
             self._store(0x2101, 1, _i16(sample.foot, plan.IMU_ANGLE_SCALE))
