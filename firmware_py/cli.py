@@ -613,8 +613,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--can",
         metavar="SPEC",
-        help="default: a local hub with the HIL and the controller as separate "
-        "processes; virtual: both in this process; socketcan:vcan0",
+        help="default: the HIL and the controller as separate processes, the HIL serving "
+        "the local hub; virtual: both in this process; socketcan:vcan0",
     )
     p.add_argument(
         "--no-identify",

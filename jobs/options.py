@@ -24,7 +24,7 @@ class RunOptions:
     assist: float = 0.15
     seed: int = 0
     out_dir: Path = Path("runs/latest")
-    can: str | None = None  # None: the local hub, separate processes
+    can: str | None = None  # None: separate processes, the HIL serving the local hub
     realtime: bool = False
     vendor_dcf: Path | None = None  # run the drive emulators on Elmo's own dictionary
     perturb: str = "none"  # none, forward, backward, both (session 2), slow (Fig. S8)
