@@ -103,6 +103,10 @@ def release_wire(channel: str) -> None:
 class MemoryBus(can.BusABC):
     """One node's connection to a ``MemoryWire``."""
 
+    #: a sent frame is delivered before ``send`` returns: in one thread, a frame that is not
+    #: queued when a reader looks will not come by waiting (the lock-step master uses it)
+    delivers_at_once = True
+
     def __init__(
         self,
         channel: str = DEFAULT_CHANNEL,

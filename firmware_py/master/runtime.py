@@ -268,18 +268,18 @@ class ControllerMaster:
         recv, receive, required = self.bus.recv, self._receive, len(self._required)
         if self.fault_reason is not None:
             required = 0  # the safe-state SYNCs only carry the stop: no waiting on a lost node
-        deadline = time.monotonic() + LOCKSTEP_DEADLINE_S
+        # on a bus that delivers at once (the in-memory one) a missing frame will not come
+        wait_s = 0.0 if getattr(self.bus, "delivers_at_once", False) else LOCKSTEP_DEADLINE_S
+        deadline = time.monotonic() + wait_s
         while len(raw) < required:
-            remaining = deadline - time.monotonic()
-            msg = recv(remaining) if remaining > 0 else None  # at once when one is queued
+            msg = recv(max(deadline - time.monotonic(), 0.0))  # at once when one is queued
             if msg is None:
                 missing = [c for c in self._required if c not in raw]
                 names = ", ".join(
                     f"{plan.PDO_BY_COB[c].name} from {plan.PDO_BY_COB[c].producer}" for c in missing
                 )
-                self.trip(
-                    f"no {names} for SYNC {self.sync_count} within {LOCKSTEP_DEADLINE_S:.1f} s"
-                )
+                waited = f"within {wait_s:.1f} s" if wait_s else "(in memory: it will not come)"
+                self.trip(f"no {names} for SYNC {self.sync_count} {waited}")
                 return
             receive(msg)
         while (msg := recv(0.0)) is not None:
