@@ -38,8 +38,8 @@ from pathlib import Path
 
 import can
 
-from firmware_py.canbus.recording import LOG_CHANNEL, SimTimeLogWriter, bus_logger
-from firmware_py.canbus.socketcand_server import frame_text, parse_send
+from firmware_py.canbus.recording import bus_logger
+from firmware_py.canbus.socketcand_server import Frame, frame_text, log_frames, serve_chunk
 
 HOST = "127.0.0.1"
 RECEIVE_BUFFER_BYTES = 4 << 20
@@ -140,43 +140,13 @@ class BusHub:
     def _handle(self, client: _ClientProtocol, buffer: bytes) -> bytes:
         """Process every complete ``< ... >`` message; return the incomplete rest. The frames
         of the chunk are relayed together, after it is read."""
-        *complete, rest = buffer.split(b">")
-        frames: list[tuple[int, bool, bytes]] = []
-        for piece in complete:
-            start = piece.find(b"<")
-            if start < 0:
-                continue  # no opening bracket: not a message
-            self._message(client, piece[start + 1 :].strip(), frames)
-        if frames:
-            self._relay(client, frames)
-        start = rest.find(b"<")
-        return rest[start:] if start >= 0 else b""
+        rest, malformed = serve_chunk(
+            buffer=buffer, client=client, relay=lambda f: self._relay(client, f)
+        )
+        self.stats.malformed += malformed
+        return rest
 
-    def _message(
-        self, client: _ClientProtocol, body: bytes, frames: list[tuple[int, bool, bytes]]
-    ) -> None:
-        if body.startswith(b"send "):
-            try:
-                frames.append(parse_send(body))
-            except ValueError:
-                self.stats.malformed += 1
-                client.write(b"< error malformed send >")
-            return
-        if frames:  # what came before this command goes first
-            self._relay(client, frames)
-            frames.clear()
-        if body.startswith(b"open "):
-            client.write(b"< ok >")
-        elif body == b"rawmode":
-            client.raw = True
-            client.write(b"< ok >")
-        elif body == b"echo":
-            client.write(b"< echo >")
-        else:
-            self.stats.malformed += 1
-            client.write(b"< error unknown command >")
-
-    def _relay(self, sender: _ClientProtocol, frames: list[tuple[int, bool, bytes]]) -> None:
+    def _relay(self, sender: _ClientProtocol, frames: list[Frame]) -> None:
         now = time.time()  # one receive time for the chunk: its frames came in together
         out = frame_text(frames, b"%.6f" % now)
         self.stats.frames += len(frames)
@@ -185,24 +155,7 @@ class BusHub:
             if c is not sender and c.raw:
                 c.write(out)
         if self._log is not None:
-            self._write_log(frames, now)
-
-    def _write_log(self, frames: list[tuple[int, bool, bytes]], now: float) -> None:
-        log = self._log
-        assert log is not None
-        for can_id, extended, data in frames:
-            if isinstance(log, SimTimeLogWriter) and not extended:
-                log.write_frame(can_id, data)  # lock-step: no Message needed
-                continue
-            log.on_message_received(
-                can.Message(
-                    timestamp=now,
-                    arbitration_id=can_id,
-                    is_extended_id=extended,
-                    data=data,
-                    channel=LOG_CHANNEL,
-                )
-            )
+            log_frames(self._log, frames, now)
 
     def stop(self) -> None:
         if self._server is not None:

@@ -28,8 +28,9 @@ import select
 import socket
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -78,7 +79,18 @@ class _Client:
         del self.pending[:sent]
 
 
-def parse_send(body: bytes) -> tuple[int, bool, bytes]:
+Frame = tuple[int, bool, bytes]  # (identifier, extended, data), as the protocol carries it
+
+
+class Peer(Protocol):
+    """A client connection as the protocol needs it: raw mode, and a way to answer."""
+
+    raw: bool
+
+    def write(self, data: bytes) -> None: ...
+
+
+def parse_send(body: bytes) -> Frame:
     """``send ID LEN B0 ...`` -> (id, extended, data); raises ValueError when malformed."""
     parts = body.split()
     if len(parts) < 3 or parts[0] != b"send":
@@ -91,7 +103,67 @@ def parse_send(body: bytes) -> tuple[int, bool, bytes]:
     return can_id, len(parts[1]) > 3, data
 
 
-def frame_text(frames: list[tuple[int, bool, bytes]], stamp: bytes) -> bytes:
+def serve_chunk(
+    client: Peer, buffer: bytes, relay: Callable[[list[Frame]], None]
+) -> tuple[bytes, int]:
+    """Every complete ``< ... >`` message of ``buffer`` answered as a socketcand server does in
+    raw mode: the frames of consecutive ``send`` commands relayed together (``relay``), in
+    order with the answers to the other commands. Returns the incomplete rest (from its
+    ``<``) and how many messages were malformed. ``exo bus-hub`` and the serving bus share
+    it."""
+    *complete, rest = buffer.split(b">")
+    frames: list[Frame] = []
+    malformed = 0
+    for piece in complete:
+        start = piece.find(b"<")
+        if start < 0:
+            continue  # no opening bracket: not a message
+        body = piece[start + 1 :].strip()
+        if body.startswith(b"send "):
+            try:
+                frames.append(parse_send(body))
+            except ValueError:
+                malformed += 1
+                client.write(b"< error malformed send >")
+            continue
+        if frames:  # what came before this command goes first
+            relay(frames)
+            frames = []
+        if body.startswith(b"open "):
+            client.write(b"< ok >")
+        elif body == b"rawmode":
+            client.raw = True
+            client.write(b"< ok >")
+        elif body == b"echo":
+            client.write(b"< echo >")
+        else:
+            malformed += 1
+            client.write(b"< error unknown command >")
+    if frames:
+        relay(frames)
+    start = rest.find(b"<")
+    return (rest[start:] if start >= 0 else b""), malformed
+
+
+def log_frames(log: can.Listener, frames: list[Frame], now: float) -> None:
+    """A chunk's frames into a bus log, in order: lock-step logs take a data frame as it is,
+    any other writer a ``can.Message`` stamped ``now``."""
+    for can_id, extended, data in frames:
+        if isinstance(log, SimTimeLogWriter) and not extended:
+            log.write_frame(can_id, data)  # lock-step: no Message needed
+            continue
+        log.on_message_received(
+            can.Message(
+                timestamp=now,
+                arbitration_id=can_id,
+                is_extended_id=extended,
+                data=data,
+                channel=LOG_CHANNEL,
+            )
+        )
+
+
+def frame_text(frames: list[Frame], stamp: bytes) -> bytes:
     """The ``< frame ... >`` messages of ``frames``, as one chunk."""
     return b"".join(
         [
@@ -125,7 +197,7 @@ class SocketcandServerBus(can.BusABC):
         self._listener.setblocking(False)
         self.host, self.port = self._listener.getsockname()[:2]
         self._clients: list[_Client] = []
-        self._outgoing: list[tuple[int, bool, bytes]] = []
+        self._outgoing: list[Frame] = []
         self._received: deque[can.Message] = deque()
         self._log = bus_logger(str(log_path), lockstep_log) if log_path is not None else None
         self.malformed = 0
@@ -218,41 +290,13 @@ class SocketcandServerBus(can.BusABC):
             return
         with contextlib.suppress(OSError):
             client.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
-        *complete, rest = (client.partial + chunk).split(b">")
-        frames: list[tuple[int, bool, bytes]] = []
-        for piece in complete:
-            start = piece.find(b"<")
-            if start >= 0:
-                self._message(client, piece[start + 1 :].strip(), frames)
-        if frames:
-            self._relay(client, frames)
-        start = rest.find(b"<")
-        rest = rest[start:] if start >= 0 else b""
+        rest, malformed = serve_chunk(
+            client, client.partial + chunk, lambda frames: self._relay(client, frames)
+        )
+        self.malformed += malformed
         client.partial = rest if len(rest) <= MAX_PARTIAL_BYTES else b""
 
-    def _message(self, client: _Client, body: bytes, frames: list[tuple[int, bool, bytes]]) -> None:
-        if body.startswith(b"send "):
-            try:
-                frames.append(parse_send(body))
-            except ValueError:
-                self.malformed += 1
-                client.write(b"< error malformed send >")
-            return
-        if frames:  # what came before this command goes first
-            self._relay(client, list(frames))
-            frames.clear()
-        if body.startswith(b"open "):
-            client.write(b"< ok >")
-        elif body == b"rawmode":
-            client.raw = True
-            client.write(b"< ok >")
-        elif body == b"echo":
-            client.write(b"< echo >")
-        else:
-            self.malformed += 1
-            client.write(b"< error unknown command >")
-
-    def _relay(self, sender: _Client | None, frames: list[tuple[int, bool, bytes]]) -> None:
+    def _relay(self, sender: _Client | None, frames: list[Frame]) -> None:
         now = time.time()  # one time for the chunk: its frames came in together
         out = frame_text(frames, b"%.6f" % now)
         for client in self._clients:
@@ -270,21 +314,4 @@ class SocketcandServerBus(can.BusABC):
                 self._received.append(msg)
         self.frames += len(frames)
         if self._log is not None:
-            self._write_log(frames, now)
-
-    def _write_log(self, frames: list[tuple[int, bool, bytes]], now: float) -> None:
-        log = self._log
-        assert log is not None
-        for can_id, extended, data in frames:
-            if isinstance(log, SimTimeLogWriter) and not extended:
-                log.write_frame(can_id, data)
-                continue
-            log.on_message_received(
-                can.Message(
-                    timestamp=now,
-                    arbitration_id=can_id,
-                    is_extended_id=extended,
-                    data=data,
-                    channel=LOG_CHANNEL,
-                )
-            )
+            log_frames(self._log, frames, now)
