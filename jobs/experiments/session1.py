@@ -21,13 +21,11 @@ import dataclasses
 import math
 import statistics
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from firmware_py.params import ControllerParams
 from hil.gait_model import gait_shape
 from hil.rig import SIDES
 from jobs.engine import simulate
@@ -37,12 +35,10 @@ from jobs.experiments.protocols import (
     PAPER_SETTLE_CYCLES,
     SCORED_CYCLES,
     SESSION1,
-    SESSION1_ASSIST,
     SESSION1_DURATION_S,
 )
-from jobs.experiments.study import identify_for_study, write_report
+from jobs.experiments.study import StudyJob, run_study, study_base, write_report
 from jobs.options import RunOptions
-from jobs.sweep import run_jobs
 
 
 def settled_band(steady: float) -> float:
@@ -78,14 +74,6 @@ def scored_after_settling(strides: Sequence[dict], settle: int | None) -> list[d
     return [s for s in strides[start:] if s["assisted"]][:SCORED_CYCLES]
 
 
-@dataclass(frozen=True)
-class ActivityJob:
-    activity: str
-    opts: RunOptions
-    params: ControllerParams
-    out_dir: Path
-
-
 def run_session1(
     out_dir: Path,
     seed: int = 0,
@@ -96,20 +84,12 @@ def run_session1(
     activities: Sequence[str] = tuple(SESSION1),
 ) -> dict[str, Any]:
     """Identify the device, walk every activity, and return ``metrics.json``'s content."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    base = RunOptions(device=device, seed=seed, subject=subject, assist=SESSION1_ASSIST)
-    params, record = identify_for_study(base)
-    jobs = [
-        ActivityJob(a, _activity_options(base, a, duration_s), params, out_dir) for a in activities
-    ]
-    results = run_jobs(jobs, workers, task=walk_activity, progress="session 1")
+    base = study_base(out_dir, seed, subject, device)
+    bouts = [_activity_options(base, a, duration_s) for a in activities]
     return {
-        "seed": seed,
-        "subject": subject,
-        "assist": SESSION1_ASSIST,
-        "duration_s": duration_s,
-        **record,
-        "activities": {job.activity: r for job, r in zip(jobs, results, strict=True)},
+        **run_study(
+            base, bouts, out_dir, walk_activity, workers, "session 1", {"duration_s": duration_s}
+        ),
         "paper": {"rmse_percent": PAPER_RMSE, "settle_cycles": PAPER_SETTLE_CYCLES},
     }
 
@@ -127,7 +107,7 @@ def _activity_options(base: RunOptions, activity: str, duration_s: float) -> Run
     )
 
 
-def walk_activity(job: ActivityJob) -> dict[str, Any]:
+def walk_activity(job: StudyJob) -> dict[str, Any]:
     """A pool's task: one activity's bout, its figures and its Fig. 6 plot."""
     sim = simulate(job.opts, job.params)
     legs = {}
@@ -172,7 +152,7 @@ def _legs_mean(legs: dict[str, dict], key: str) -> float | None:
     return math.ceil(mean) if key == "settle_cycles" else mean
 
 
-def _plot_activity(job: ActivityJob, sim) -> None:
+def _plot_activity(job: StudyJob, sim) -> None:
     from jobs.plots import plot_left_leg
 
     plot_left_leg(

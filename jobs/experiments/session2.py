@@ -28,21 +28,23 @@ from __future__ import annotations
 
 import statistics
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from firmware_py.params import ControllerParams
 from hil.rig import SIDES
 from jobs.engine import simulate
-from jobs.experiments.protocols import PAPER_R, SESSION1_ASSIST, SESSION3_NOTE, Activity
-from jobs.experiments.study import identify_for_study, perturbed_bouts, write_report
+from jobs.experiments.protocols import PAPER_R, SESSION3_NOTE, Activity
+from jobs.experiments.study import (
+    StudyJob,
+    perturbed_bouts,
+    run_study,
+    study_base,
+    write_report,
+)
 from jobs.experiments.time_based import TIMINGS, DetectedStride, time_based_curve
 from jobs.metrics import _pearson
-from jobs.options import RunOptions
-from jobs.sweep import run_jobs
 
 #: MainProgram_session2.m: BSpeed 1.2 m/s for walking (LW, RA, RD), 2.2 m/s for running; the
 #: ramps on a 10 deg incline (RD with the belt reversed: descent)
@@ -59,14 +61,6 @@ KINDS = ("forward", "backward", "unperturbed")
 PAPER_R_TIME = {"forward": 0.86, "backward": 0.57}
 
 
-@dataclass(frozen=True)
-class Session2Job:
-    activity: str
-    opts: RunOptions
-    params: ControllerParams
-    out_dir: Path
-
-
 def run_session2(
     out_dir: Path,
     seed: int = 0,
@@ -76,25 +70,18 @@ def run_session2(
     activities: Sequence[str] = tuple(SESSION2),
     gait_cycles: int = GAIT_CYCLES,
 ) -> dict[str, Any]:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    base = RunOptions(device=device, seed=seed, subject=subject, assist=SESSION1_ASSIST)
-    params, record = identify_for_study(base)
+    base = study_base(out_dir, seed, subject, device)
     bouts = perturbed_bouts(base, SESSION2, activities, gait_cycles, "session2")
-    jobs = [Session2Job(opts.activity, opts, params, out_dir) for opts in bouts]
-    results = run_jobs(jobs, workers, task=perturbed_bout, progress="session 2")
     return {
-        "seed": seed,
-        "subject": subject,
-        "assist": SESSION1_ASSIST,
-        "gait_cycles": gait_cycles,
-        **record,
-        "activities": {job.activity: r for job, r in zip(jobs, results, strict=True)},
+        **run_study(
+            base, bouts, out_dir, perturbed_bout, workers, "session 2", {"gait_cycles": gait_cycles}
+        ),
         "time_based": {a: TIMINGS[a].source for a in activities if a in TIMINGS},
         "paper": {"r_shank_mean": PAPER_R, "r_time": PAPER_R_TIME},
     }
 
 
-def perturbed_bout(job: Session2Job) -> dict[str, Any]:
+def perturbed_bout(job: StudyJob) -> dict[str, Any]:
     """A pool's task: one activity's sixty cycles with the program's perturbations."""
     sim = simulate(job.opts, job.params)
     timing = TIMINGS.get(job.activity)
@@ -169,7 +156,7 @@ def _kind(stride: dict) -> str:
     return stride["perturbation"] or "unperturbed"
 
 
-def _plot_fig7(job: Session2Job, sim) -> None:
+def _plot_fig7(job: StudyJob, sim) -> None:
     """Fig. 7 in spirit: the left leg's perturbed stances, the biological moment, the
     controller's desired force and the time-based baseline, each normalised by its own
     maximum, over the stance time."""

@@ -14,29 +14,24 @@ cycles), and the mean belt speed of the cycle.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from firmware_py.params import ControllerParams
 from hil.rig import SIDES
 from jobs.engine import simulate
 from jobs.experiments.figures import PARAMETERS, plot_parameters
-from jobs.experiments.protocols import SESSION1, SESSION1_ASSIST
-from jobs.experiments.study import identify_for_study, perturbed_bouts, write_report
-from jobs.options import RunOptions
-from jobs.sweep import run_jobs
+from jobs.experiments.protocols import SESSION1
+from jobs.experiments.study import (
+    StudyJob,
+    perturbed_bouts,
+    run_study,
+    study_base,
+    write_report,
+)
 
 GAIT_CYCLES = 40
-
-
-@dataclass(frozen=True)
-class SpeedChangeJob:
-    activity: str
-    opts: RunOptions
-    params: ControllerParams
 
 
 def run_speed_change(
@@ -48,23 +43,20 @@ def run_speed_change(
     activities: Sequence[str] = tuple(SESSION1),
     gait_cycles: int = GAIT_CYCLES,
 ) -> dict[str, Any]:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    base = RunOptions(device=device, seed=seed, subject=subject, assist=SESSION1_ASSIST)
-    params, record = identify_for_study(base)
+    base = study_base(out_dir, seed, subject, device)
     bouts = perturbed_bouts(base, SESSION1, activities, gait_cycles, "slow")
-    jobs = [SpeedChangeJob(opts.activity, opts, params) for opts in bouts]
-    results = run_jobs(jobs, workers, task=walk_with_speed_changes, progress="speed change")
-    return {
-        "seed": seed,
-        "subject": subject,
-        "assist": SESSION1_ASSIST,
-        "gait_cycles": gait_cycles,
-        **record,
-        "activities": {job.activity: r for job, r in zip(jobs, results, strict=True)},
-    }
+    return run_study(
+        base,
+        bouts,
+        out_dir,
+        walk_with_speed_changes,
+        workers,
+        "speed change",
+        {"gait_cycles": gait_cycles},
+    )
 
 
-def walk_with_speed_changes(job: SpeedChangeJob) -> dict[str, Any]:
+def walk_with_speed_changes(job: StudyJob) -> dict[str, Any]:
     """A pool's task: one activity's forty cycles with the belt's slow changes."""
     sim = simulate(job.opts, job.params)
     truth = sim.truth

@@ -5,16 +5,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from firmware_py.master.identify import identified_params
 from firmware_py.params import ControllerParams
 from hil.device import device_json
-from jobs.experiments.protocols import Activity
+from jobs.experiments.protocols import SESSION1_ASSIST, Activity
 from jobs.identify import identification_truth, identify_on_rig
 from jobs.options import RunOptions, controller_params, rig_config
+from jobs.sweep import run_jobs
 
 
 class ExperimentError(RuntimeError):
@@ -38,6 +40,48 @@ def identify_for_study(base: RunOptions) -> tuple[ControllerParams, dict[str, An
         },
     }
     return identified_params(configured, ident), record
+
+
+@dataclass(frozen=True)
+class StudyJob:
+    """One bout of a study, as a pool's task takes it (``jobs.sweep.run_jobs``)."""
+
+    activity: str
+    opts: RunOptions
+    params: ControllerParams
+    out_dir: Path
+
+
+def study_base(out_dir: Path, seed: int, subject: str, device: str) -> RunOptions:
+    """A study's folder, made, and the options every bout starts from: the device, the
+    subject and the seed at session 1's assistance."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return RunOptions(device=device, seed=seed, subject=subject, assist=SESSION1_ASSIST)
+
+
+def run_study(
+    base: RunOptions,
+    bouts: Sequence[RunOptions],
+    out_dir: Path,
+    task: Callable[[StudyJob], dict[str, Any]],
+    workers: int | None,
+    progress: str,
+    settings: Mapping[str, Any],
+) -> dict[str, Any]:
+    """Identify ``base``'s device, walk every bout with the identified controller (``task``
+    in a pool), and the report's common part: who walked, the study's ``settings``, the
+    device and its identification, each activity's results."""
+    params, record = identify_for_study(base)
+    jobs = [StudyJob(opts.activity, opts, params, out_dir) for opts in bouts]
+    results = run_jobs(jobs, workers, task=task, progress=progress)
+    return {
+        "seed": base.seed,
+        "subject": base.subject,
+        "assist": base.assist,
+        **settings,
+        **record,
+        "activities": {job.activity: r for job, r in zip(jobs, results, strict=True)},
+    }
 
 
 def perturbed_bouts(
