@@ -31,10 +31,9 @@ from canopen.sdo.exceptions import SdoAbortedError
 
 from firmware_py.canbus import plan
 from firmware_py.canbus.frame import DataFrame
-from hil.nodes.download_check import check_download
+from hil.nodes.download_check import DUMMY_INDICES, check_download, variable
 from hil.nodes.sdo_server import RobustSdoServer
 
-DUMMY_INDICES = frozenset(range(0x0001, 0x0008))
 EMCY_PDO_LENGTH = 0x8210
 EMCY_HEARTBEAT = 0x8130
 ERROR_REGISTER_GENERIC = 0x01
@@ -445,10 +444,7 @@ class EmulatedNode:
         writes, offset = [], 0
         for index, subindex, size in entries:
             if index not in DUMMY_INDICES:
-                try:
-                    var = od.get_variable(index, subindex)
-                except (KeyError, TypeError):
-                    var = None
+                var = variable(od, index, subindex)
                 plain = (
                     var is not None
                     and len(var) == 8 * size
@@ -518,10 +514,7 @@ class EmulatedNode:
         return int.from_bytes(self.raw(index, subindex)[:2].ljust(2, b"\0"), "little")
 
     def _has(self, index: int, subindex: int) -> bool:
-        try:
-            return self.node.object_dictionary.get_variable(index, subindex) is not None
-        except (KeyError, TypeError):
-            return False
+        return variable(self.node.object_dictionary, index, subindex) is not None
 
     def _u32(self, index: int, subindex: int) -> int:
         raw = self.raw(index, subindex)

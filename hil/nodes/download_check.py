@@ -34,7 +34,7 @@ NOT_IN_OD = 0x06020000
 CANNOT_MAP = 0x06040041
 PDO_TOO_LONG = 0x06040042
 DEVICE_STATE = 0x08000022
-DUMMY_INDICES = range(0x0001, 0x0008)
+DUMMY_INDICES = frozenset(range(0x0001, 0x0008))  # the standard data types: mapped padding
 APPLICATION_OBJECTS = 0x2000  # manufacturer and device profile areas: the file's limits apply
 PDO_BITS = 64
 
@@ -42,7 +42,7 @@ PDO_BITS = 64
 def check_download(od: ObjectDictionary, stored, index: int, subindex: int, data: bytes) -> None:
     """Refuse ``data`` for ``index:subindex`` where CiA 301 or the dictionary does.
     ``stored(index, subindex) -> bytes`` reads the node's current values."""
-    obj = _variable(od, index, subindex)
+    obj = variable(od, index, subindex)
     if obj is None:
         return  # canopen answers a missing object itself (0x06020000 / 0x06090011)
     if obj.fixed_size and obj.data_type in NUMBER_TYPES:
@@ -60,7 +60,8 @@ def check_download(od: ObjectDictionary, stored, index: int, subindex: int, data
         _check_mapping(od, stored, index, subindex, data)
 
 
-def _variable(od: ObjectDictionary, index: int, subindex: int) -> ODVariable | None:
+def variable(od: ObjectDictionary, index: int, subindex: int) -> ODVariable | None:
+    """The dictionary's object at ``index:subindex``; None where there is none."""
     try:
         return od.get_variable(index, subindex)
     except (KeyError, TypeError):
@@ -101,7 +102,7 @@ def _check_mapping(od: ObjectDictionary, stored, index: int, subindex: int, data
     mapped_index, mapped_sub, bits = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
     if mapped_index in DUMMY_INDICES:
         return
-    target = _variable(od, mapped_index, mapped_sub)
+    target = variable(od, mapped_index, mapped_sub)
     if target is None:
         raise SdoAbortedError(NOT_IN_OD)
     accessible = target.writable if receive else target.readable

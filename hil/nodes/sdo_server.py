@@ -35,6 +35,8 @@ from canopen.sdo.constants import (
 )
 from canopen.sdo.server import SDO_STRUCT, SdoServer
 
+from hil.nodes.download_check import variable
+
 #: a node's check of a download before it is written (``hil.nodes.download_check``)
 DownloadCheck = Callable[[int, int, bytes], None]
 EXPEDITED = 0x02
@@ -110,10 +112,7 @@ class RobustSdoServer(SdoServer):
         super().segmented_download(command, request)
 
     def _object_bytes(self, index: int, subindex: int) -> int:
-        try:
-            obj = self._node.object_dictionary.get_variable(index, subindex)
-        except (KeyError, TypeError):
-            return 0
+        obj = variable(self._node.object_dictionary, index, subindex)
         return len(obj) // 8 if obj is not None and obj.fixed_size else 0
 
     def _abort_request(self, index: int, subindex: int, code: int) -> None:
