@@ -70,6 +70,7 @@ def leg_strides(
         out.append(
             {
                 "t_foot_contact": a,
+                "t_foot_off": float(fo[0]),  # the true stance's end (force plates)
                 "duration": b - a,
                 "assisted": assisted,
                 "rmse_percent": rmse,

@@ -134,7 +134,7 @@ def _r_time(sim, side: str, strides: list[dict]) -> list[tuple[float, float]]:
     t, truth = sim.ctrl["t"], sim.truth
     out = []
     for s in strides:
-        stance = _true_stance(sim, side, s)
+        stance = _true_stance(sim, s)
         ts = t[stance]
         moment = np.interp(ts, truth["t"], truth[f"{side}_moment"])
         lag_ms = 1000.0 * float(ts[np.argmax(curve[stance])] - ts[np.argmax(moment)])
@@ -142,14 +142,11 @@ def _r_time(sim, side: str, strides: list[dict]) -> list[tuple[float, float]]:
     return out
 
 
-def _true_stance(sim, side: str, stride: dict) -> np.ndarray:
-    """The controller log's samples within the stride's true stance (heel strike to foot-off
-    of the emulated leg)."""
-    a, t = stride["t_foot_contact"], sim.ctrl["t"]
-    offs = sim.truth[f"{side}_foot_offs"]
-    fo = offs[(offs > a) & (offs < a + stride["duration"])]
-    end = fo[0] if len(fo) else a + stride["duration"]
-    return (t >= a) & (t <= end)
+def _true_stance(sim, stride: dict) -> np.ndarray:
+    """The controller log's samples within the stride's true stance (``leg_strides``' heel
+    strike to foot-off of the emulated leg)."""
+    t = sim.ctrl["t"]
+    return (t >= stride["t_foot_contact"]) & (t <= stride["t_foot_off"])
 
 
 def _kind(stride: dict) -> str:
@@ -172,7 +169,7 @@ def _plot_fig7(job: StudyJob, sim) -> None:
         for s in sim.strides("left"):
             if s["perturbation"] != kind:
                 continue
-            stance = _true_stance(sim, "left", s)
+            stance = _true_stance(sim, s)
             t = ctrl["t"][stance]
             ms = 1000.0 * (t - s["t_foot_contact"])
             moment = np.interp(t, truth["t"], truth["left_moment"])
