@@ -22,7 +22,11 @@ CONSUMER_S = 3 * plan.HEARTBEAT_MS / 1000.0
 CONTROLLER = ["controller", "--duration", "50", "--config", "emulated_rig"]
 
 
-def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
+def _signal_mid_run(tmp_path, signum: int, controller_args: tuple[str, ...] = ()) -> int:
+    """The HIL serving the hub (its bus log and truth in ``tmp_path``), the controller joined
+    to it, and ``signum`` sent to the controller six seconds in (boot, calibration and
+    walking: well into the run). Returns the controller's exit status, once the HIL has
+    ended on its own."""
     exo = [sys.executable, "-m", "firmware_py.cli"]
     serve = ["--can", "serve:127.0.0.1:0", "--bus-log", str(tmp_path / "bus.log")]
     hil = subprocess.Popen(
@@ -30,20 +34,27 @@ def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
         stdout=subprocess.PIPE,
         text=True,
     )
+    ctrl = None
     try:
         join = hil.stdout.readline().strip().rpartition(" on ")[2]
         ctrl = subprocess.Popen(
-            [*exo, *CONTROLLER, "--can", join],
+            [*exo, *CONTROLLER, "--can", join, *controller_args],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        time.sleep(6.0)  # boot, calibration and walking: well into the run
-        ctrl.send_signal(signal.SIGKILL)
-        ctrl.wait(timeout=10)
+        time.sleep(6.0)
+        ctrl.send_signal(signum)
+        status = ctrl.wait(timeout=30)
         assert hil.wait(timeout=60) == 0
+        return status
     finally:
-        if hil.poll() is None:
-            hil.kill()
+        for proc in (hil, ctrl):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+
+
+def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
+    _signal_mid_run(tmp_path, signal.SIGKILL)
     lines = (tmp_path / "bus.log").read_text().splitlines()
     assert all(CANDUMP_LINE.match(line) for line in lines), "a torn line in the bus log"
     syncs = [line for line in lines if " 080#" in line]
@@ -61,29 +72,9 @@ def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
 def test_sigterm_stops_the_drives_first_and_the_log_is_written(tmp_path):
     """SIGTERM (or SIGINT) to the controller: a trip at the next cycle, the safe-state SYNCs,
     NMT Stopped, and its own log written as at any end."""
-    exo = [sys.executable, "-m", "firmware_py.cli"]
-    serve = ["--can", "serve:127.0.0.1:0", "--bus-log", str(tmp_path / "bus.log")]
-    hil = subprocess.Popen(
-        [*exo, "hil", *serve, "--out", str(tmp_path), "--gait-cycles", "40"],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        join = hil.stdout.readline().strip().rpartition(" on ")[2]
-        out = tmp_path / "controller"
-        ctrl = subprocess.Popen(
-            [*exo, *CONTROLLER, "--can", join, "--out", str(out)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        time.sleep(6.0)
-        ctrl.send_signal(signal.SIGTERM)
-        assert ctrl.wait(timeout=30) == 1  # a fault's status: it did not finish its run
-        assert hil.wait(timeout=60) == 0
-    finally:
-        for proc in (hil, ctrl):
-            if proc.poll() is None:
-                proc.kill()
+    out = tmp_path / "controller"
+    # a fault's status: it did not finish its run
+    assert _signal_mid_run(tmp_path, signal.SIGTERM, ("--out", str(out))) == 1
     result = json.loads((out / "controller.json").read_text())
     assert result["fault"] == "stopped by SIGTERM"
     ctrl_log = np.load(out / "controller.npz")
@@ -92,9 +83,8 @@ def test_sigterm_stops_the_drives_first_and_the_log_is_written(tmp_path):
     assert stopped_at > 6.0
     t = truth["t"]
     after = t > stopped_at + 0.005  # the disable applies at the next SYNCs
-    assert np.all(truth["left_powered"][after] < 0.5) and np.all(
-        truth["right_powered"][after] < 0.5
-    )
+    for side in ("left", "right"):
+        assert np.all(truth[f"{side}_powered"][after] < 0.5)
     assert t[-1] - stopped_at <= 0.5  # the controller ended within 0.5 s of the stop
 
 
