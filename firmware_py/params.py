@@ -149,8 +149,17 @@ class SupervisorParams:
     max_position_mm: float = 120.0
     limit_horizon_s: float = 0.02  # speeds that would cross a limit within this are cut
     max_speed_mm_s: float = 500.0  # command saturation (drive and motor limit)
+    # While no force is wanted (swing, stance outside the profile) the cable winds in no
+    # faster than this: chasing a fast-plantarflexing ankle at full speed puts the cable at
+    # its taut point just as the ankle turns, and the motor cannot reverse in time (swing
+    # peaks of 50 N walking, 200 N walking backward, measured); paying out stays at full speed
+    slack_retraction_mm_s: float = 150.0
     static_rate_dps: float = 15.0  # foot static when shank and foot rates stay below...
     static_time_s: float = 0.6  # ...for this long
+    # The shank angle is the profile's phase only while it advances through stance: a shank
+    # this far behind its angle at the stride's foot contact runs backward (walking backward,
+    # a stumble's step back), and the rest of the stride is slack
+    shank_reversal_deg: float = 10.0
     imu_timeout_s: float = 0.1  # no new IMU sample for this long is a fault
 
 

@@ -9,7 +9,9 @@ per leg) and the force-plate events (heel strikes, foot-offs) of each leg.
 from __future__ import annotations
 
 import logging
+import os
 import signal
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -54,6 +56,7 @@ def run_hil(
     previous = signal.signal(signal.SIGTERM, on_term) if _main_thread() else None
     try:
         nodes = HilNodeSet(bus, rig, drive_od)
+        nodes.kill_controller = kill_controller_named_on_stdin
         nodes.attach()
         ready(getattr(bus, "client_spec", None) or can_spec or "the configured bus")
         nodes.run(lambda: stop["now"], realtime=realtime, idle_timeout_s=IDLE_TIMEOUT_S)
@@ -64,6 +67,16 @@ def run_hil(
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         close_bus(bus)
+
+
+def kill_controller_named_on_stdin() -> None:
+    """``controller-kill``: SIGKILL to the controller process whose PID the one who started
+    both (``exo run``) wrote on this process's standard input. In lock-step the controller
+    is waiting for this SYNC's answers: it dies at the fault's onset exactly."""
+    line = sys.stdin.readline().strip()
+    if not line.isdigit():
+        raise ValueError(f"controller-kill: no controller PID on standard input ({line!r})")
+    os.kill(int(line), signal.SIGKILL)
 
 
 def _main_thread() -> bool:
@@ -79,4 +92,7 @@ def write_truth(out_dir: Path, nodes: HilNodeSet) -> None:
     arrays = nodes.truth.arrays(nodes.rig)
     arrays["fault_names"] = np.asarray([spec.text for spec, _ in nodes.injected], dtype=str)
     arrays["fault_onsets"] = np.asarray([t for _, t in nodes.injected], dtype=float)
+    arrays["fault_effects"] = np.asarray(  # a fault's first effect, NaN: at its onset
+        [nodes.effects.get(i, np.nan) for i in range(len(nodes.injected))], dtype=float
+    )
     np.savez(out_dir / "hil.npz", **arrays)

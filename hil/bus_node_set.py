@@ -23,7 +23,14 @@ import can
 import canopen
 
 from firmware_py.canbus import plan
-from hil.faults import IMPOSSIBLE_FORCE_N, IMU_DROPOUT_SHARE, FaultSpec
+from hil.faults import (
+    IMPOSSIBLE_FORCE_N,
+    IMU_DRIFT_DEG_S,
+    IMU_DROPOUT_SHARE,
+    STUMBLE_S,
+    FaultSpec,
+)
+from hil.link import Link
 from hil.nodes.base import EmulatedNode
 from hil.nodes.drive import DriveEmulator
 from hil.nodes.sensors import ImuNode, LoadCellNode
@@ -65,7 +72,9 @@ class HilNodeSet(can.Listener):
     def __init__(self, bus: can.BusABC, rig: Rig, drive_od: Path | None = None) -> None:
         self.bus = bus
         self.rig = rig
-        self.network = canopen.Network(bus)  # no notifier: frames are dispatched in run()
+        # the nodes send through the link, where faults of the bus are injected (hil.link)
+        self.link = Link(bus, seed=rig.config.seed)
+        self.network = canopen.Network(self.link)  # no notifier: frames are dispatched in run()
         ports = RigPorts(rig)
         drive_od = drive_od or project_eds("exo_drive.eds")
         motor = rig.config.device.drive
@@ -105,6 +114,13 @@ class HilNodeSet(can.Listener):
         self.orphaned_at: float | None = None  # when the rig went on without its controller
         self._due_faults = sorted(rig.config.faults, key=lambda f: f.onset_s)
         self.injected: list[tuple[FaultSpec, float]] = []  # each fault and when it began
+        #: a fault's first effect, where it comes after the onset (the first frame a lossy
+        #: bus lost), by the fault's index in ``injected``
+        self.effects: dict[int, float] = {}
+        self._probes: list[tuple[int, Callable[[], bool]]] = []  # effects still to come
+        #: ``controller-kill``: what kills the controller (the HIL process: SIGKILL to its
+        #: process; the in-process engine: the end of its session); None: not available
+        self.kill_controller: Callable[[], None] | None = None
 
     def attach(self) -> None:
         """Power on: every node sends its boot-up frame and enters Pre-operational."""
@@ -115,6 +131,8 @@ class HilNodeSet(can.Listener):
         if msg.is_error_frame or msg.is_remote_frame:
             return
         self.frames += 1
+        if not self.link.passes(msg):
+            return  # lost on the way to the nodes (a fault of the bus)
         cob = msg.arbitration_id
         if cob == plan.SYNC_COB_ID:
             self.on_sync()
@@ -153,37 +171,91 @@ class HilNodeSet(can.Listener):
     def on_sync(self) -> None:
         self.sync_count += 1
         self.t = self.sync_count * self.dt
+        self.link.on_sync(self.t)
         if self._due_faults and self._due_faults[0].onset_s <= self.t + 1e-9:
             self._inject_due()
         self.rig.advance(self.t)
-        for n in self.nodes:
-            n.on_sync(self.t)
+        if self._probes:
+            self._probe_effects()
+        if self.link.sync_lost():  # the nodes never saw it: their clocks and devices go on
+            for n in self.nodes:
+                n.advance(self.t)
+                n.device_step(self.t)
+        else:
+            for n in self.nodes:
+                n.on_sync(self.t)
         self.truth.record(self.rig, self.t)
 
     def _inject_due(self) -> None:
         while self._due_faults and self._due_faults[0].onset_s <= self.t + 1e-9:
             spec = self._due_faults.pop(0)
-            self.inject(spec)
             self.injected.append((spec, self.t))
+            index = len(self.injected) - 1
+            if spec.name == "bus-loss":
+                self.link.on_first_loss = lambda t, i=index: self.effects.setdefault(i, t)
+            elif spec.name == "stumble":
+                leg = self.rig.person.legs[spec.target]
+                self._probes.append((index, lambda leg=leg: leg.held(self.t)))
+            self.inject(spec)
+
+    def _probe_effects(self) -> None:
+        """The first period each pending effect shows (a stumble's catch)."""
+        for index, shows in list(self._probes):
+            if shows():
+                self.effects[index] = self.t
+                self._probes.remove((index, shows))
 
     def inject(self, spec: FaultSpec) -> None:
-        """One fault of ``hil.faults``, now."""
-        if spec.name == "drive-emcy":
-            self.drives[spec.target].inject_fault()
-        elif spec.name == "drive-heartbeat":
-            self.drives[spec.target].heartbeat_muted = True
-        elif spec.name == "bus-off":
-            next(n for n in self.nodes if n.name == spec.target).go_bus_off()
-        elif spec.name == "loadcell-saturate":
-            self.loadcell.saturated.add(SIDES.index(spec.target) + 1)
-        elif spec.name == "loadcell-impossible":
-            self.loadcell.stuck_n[SIDES.index(spec.target) + 1] = IMPOSSIBLE_FORCE_N
-        elif spec.name == "imu-freeze":
-            self.imus[spec.target].frozen = True
-        elif spec.name == "imu-dropout":
-            self.imus[spec.target].drop_share = IMU_DROPOUT_SHARE
+        """One fault of ``hil.faults``, now, where it arises: a node, its device, the wire, the
+        person, or the controller's process."""
+        name, target = spec.name, spec.target
+        side = target if target in SIDES else None
+        if name == "drive-emcy":
+            self.drives[target].inject_fault()
+        elif name == "drive-heartbeat":
+            self.drives[target].heartbeat_muted = True
+        elif name == "drive-stall":
+            self.rig.legs[target].jammed = True
+        elif name == "bus-off":
+            self._node(target).go_bus_off()
+        elif name == "bus-loss":
+            self.link.lose(spec.value)
+        elif name == "bus-burst":
+            self.link.silence(spec.value)
+        elif name == "bus-latency":
+            self.link.delay(spec.value)
+        elif name == "pdo-corrupt":
+            self.link.truncate({p.cob_id for p in plan.PDOS if p.producer == target})
+        elif name == "babbling-node":
+            self.link.babble()
+        elif name == "loadcell-saturate":
+            self.loadcell.saturated.add(SIDES.index(target) + 1)
+        elif name == "loadcell-open":
+            self.loadcell.stuck_n[SIDES.index(target) + 1] = 0.0
+        elif name == "loadcell-impossible":
+            self.loadcell.stuck_n[SIDES.index(target) + 1] = IMPOSSIBLE_FORCE_N
+        elif name == "imu-freeze":
+            self.imus[target].frozen = True
+        elif name == "imu-dropout":
+            self.imus[target].drop_share = IMU_DROPOUT_SHARE
+        elif name == "imu-drift":
+            self.rig.legs[target].imu.start_drift(IMU_DRIFT_DEG_S, self.t)
+        elif name == "controller-kill":
+            if self.kill_controller is None:
+                raise ValueError("controller-kill: this rig has no controller process to kill")
+            self.kill_controller()
+        elif name == "stumble":
+            assert side is not None
+            self.rig.person.stumble(side, self.t, STUMBLE_S)
+        elif name == "stand-still":
+            self.rig.person.stand_still(self.t)
+        elif name == "walk-backward":
+            self.rig.person.walk_backward(self.t)
         else:
-            raise ValueError(f"no injection for fault {spec.name!r}")
+            raise ValueError(f"no injection for fault {name!r}")
+
+    def _node(self, name: str) -> EmulatedNode:
+        return next(n for n in self.nodes if n.name == name)
 
     def run_alone(self, duration_s: float) -> None:
         """The world without its controller: the person walks on and every device runs on
@@ -193,6 +265,7 @@ class HilNodeSet(can.Listener):
         self.orphaned_at = self.t
         for _ in range(round(duration_s / self.dt)):
             self.t += self.dt
+            self.link.on_sync(self.t)
             self.rig.advance(self.t)
             for n in self.nodes:
                 n.advance(self.t)

@@ -112,6 +112,7 @@ class LegWorld:
         self.kin = person.kinematics(side, 0.0)
         self.last_reading = 0.0
         self.powered = False  # the drive powers the motor (its CiA 402 state), as last stepped
+        self.jammed = False  # an injected fault: the gear train turns no more, either way
         self._strikes_seen = 0
 
     @property
@@ -138,7 +139,10 @@ class LegWorld:
         self.powered = powered
         if dt > 0.0:
             reference = self.delay(speed_mm_s if powered else 0.0)
-            if powered:
+            if self.jammed:  # held where it is; powered, the velocity loop saturates
+                current = math.copysign(current_limit_a, reference) if powered else 0.0
+                m = MotorState(0.0, self.motor.retraction_mm, current, 0.0)
+            elif powered:
                 m = step_motor(
                     self.motor_params,
                     self.loop,

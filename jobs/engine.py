@@ -34,7 +34,7 @@ from firmware_py.master.identify import Identification
 from firmware_py.master.runtime import ControllerMaster
 from firmware_py.params import ControllerParams
 from firmware_py.replay import stride_json
-from hil.bus_node_set import HilNodeSet
+from hil.bus_node_set import ORPHANED_RUN_S, HilNodeSet
 from hil.rig import Rig
 from jobs.metrics import leg_strides, summarize
 from jobs.options import RunOptions, controller_params, make_rig
@@ -46,6 +46,17 @@ Session = Callable[[can.BusABC], tuple]
 
 class EngineError(RuntimeError):
     """An emulated node crashed during the run (the exception is chained)."""
+
+
+class ControllerKilled(BaseException):
+    """``controller-kill`` in one process: raised from the HIL's handling of a SYNC up
+    through the master's ``send``, it ends the controller's session where it is with nothing
+    more sent, as SIGKILL would (a BaseException: the master's own handlers, which would
+    stop the drives, do not catch it)."""
+
+
+def _kill() -> None:
+    raise ControllerKilled
 
 
 @dataclass
@@ -90,14 +101,25 @@ def run_engine(
     if prepare is not None:
         prepare(nodes)
     hil_bus.add_listener(nodes)
+    nodes.kill_controller = _kill
     master_bus = MemoryBus(channel)
     started = time.perf_counter()
+    kept: list[ControllerMaster] = []
     try:
         nodes.attach()  # power-on: the boot-up frames, as the HIL process sends them on start
-        if session is None:
-            master, result = control_session(master_bus, params, duration_s, realtime, log=log)
-        else:
-            master, result = session(master_bus)
+        try:
+            if session is None:
+                master, result = control_session(
+                    master_bus, params, duration_s, realtime, log=log, started=kept.append
+                )
+            else:
+                master, result = session(master_bus)
+        except ControllerKilled:
+            master_bus.shutdown()  # nothing more from the controller
+            (master,) = kept
+            log(f"controller killed at t = {master.t:.3f} s (controller-kill)")
+            result = ControllerResult("killed (controller-kill)", master.t, {}, [])
+            nodes.run_alone(ORPHANED_RUN_S)  # the drives on their own, as the HIL does
     finally:
         for bus in (master_bus, hil_bus, recorder):
             if bus is not None:

@@ -1,76 +1,129 @@
 """What each injected fault did, from the controller's log and the rig's truth (``metrics.json``'s
-``faults``): when the controller detected it, when the rig was safe, the force after it.
+``faults``): when it was detected, when the rig was safe, the force after it.
 
-* ``detected_at``: the first control period at or after the onset in which the controller had
-  either leg in its FAULT mode (None: never);
-* ``safe_at``: the first period at or after the onset in which the rig's truth shows both
-  drives unpowered (stopped and disabled) and both cables under ``SAFE_FORCE_N``;
+* ``effect_at``: when the fault first showed (the first frame a lossy bus lost, the moment a
+  stumbling foot was caught); the onset for the others. Detection is timed from it;
+* ``detected_at``: the first control period at or after the effect in which the controller had
+  either leg in its FAULT mode; for ``controller-kill``, which leaves no controller to detect
+  anything, when the drives' own consumers had both motors unpowered (None: never);
+* ``drives_off_at``: the first period after the effect in which the rig's truth shows both
+  drives unpowered (stopped and disabled);
+* ``safe_at``: the first period after the effect in which, besides, both cables are under
+  ``SAFE_FORCE_N``: an unpowered gearmotor still drags (the rig's backdrive, 4 mm/s per N), so
+  a cable pulled at the fault's moment takes a while to go slack;
 * ``peak_force_after_n``: the largest true cable force of either leg after the onset, and
-  ``peak_force_after_safe_n`` after ``safe_at``: an unpowered gearmotor still drags (the rig's
-  backdrive, 4 mm/s per N), so a fast dorsiflexion pulls a little on a free cable;
-* ``reaction``: the reaction the fault expects (``hil.faults``) and ``met``: whether it came,
-  for ``go safe`` within ``DETECTION_BUDGET_S`` of the onset (or the fault's own detection time,
-  where CiA 301 sets one: a heartbeat consumer's); for ``keep assisting``, no trip and
-  assistance after the onset.
+  ``peak_force_after_safe_n`` after ``safe_at``;
+* ``reaction``: the reaction the fault expects (``hil.faults``) and ``met``: whether it came.
+  ``go safe``: detected within ``DETECTION_BUDGET_S`` of the effect and safe in the record;
+  ``keep assisting``: no trip, and assistance after the onset; ``hold slack``: no force above
+  ``SLACK_LIMIT_N`` in the fault's slack window (``slack_window``: where the person's new
+  behaviour has set in, see ``SLACK_WINDOWS``), trip or not.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from firmware_py.canbus import plan
-from hil.faults import FaultSpec
+from hil.faults import STUMBLE_S, FaultSpec
+from hil.plant.human import INITIATION_S
 from hil.rig import SIDES
 
 SAFE_FORCE_N = 5.0
+SLACK_LIMIT_N = 10.0  # issue 12: outside assistance and pretension, no force above 10 N
 DETECTION_BUDGET_S = 0.020  # issue 12: every communication and actuator fault within 20 ms
-#: faults whose detection CiA 301 times: the master's heartbeat consumer (three periods)
-DETECTION_BY_PROTOCOL_S = {"drive-heartbeat": 3 * plan.HEARTBEAT_MS / 1000.0}
+#: where a ``hold slack`` fault's cable must be slack, from its effect (s; None: to the end)
+SLACK_WINDOWS: dict[str, tuple[float, float | None]] = {
+    "stumble": (0.0, STUMBLE_S),  # while the foot is caught
+    "stand-still": (INITIATION_S, None),  # once standing
+    "walk-backward": (INITIATION_S, None),  # after the first second of it
+}
 
 
 def fault_records(
-    faults: list[tuple[FaultSpec, float]],
-    ctrl: dict[str, np.ndarray],
+    faults: list[tuple[FaultSpec, float, float]],
+    ctrl: dict[str, np.ndarray] | None,
     truth: dict[str, np.ndarray],
 ) -> list[dict]:
-    return [_record(spec, onset, ctrl, truth) for spec, onset in faults]
+    """``faults``: each fault with its onset and its effect (NaN: at the onset); ``ctrl``:
+    the controller's log (None when a killed controller left none)."""
+    return [_record(spec, onset, effect, ctrl, truth) for spec, onset, effect in faults]
 
 
-def _record(spec: FaultSpec, onset: float, ctrl: dict, truth: dict) -> dict:
-    t = ctrl["t"]
-    faulted = np.zeros(len(t), dtype=bool)
-    for side in SIDES:
-        faulted |= ctrl[f"{side}_fault"].astype(bool)
-    after = (t >= onset - 1e-9) & faulted
-    detected_at = float(t[after][0]) if after.any() else None
+def injected_faults(nodes) -> list[tuple[FaultSpec, float, float]]:
+    """A node set's faults as ``fault_records`` takes them."""
+    return [
+        (spec, onset, nodes.effects.get(i, math.nan))
+        for i, (spec, onset) in enumerate(nodes.injected)
+    ]
+
+
+def _first(t: np.ndarray, mask: np.ndarray) -> float | None:
+    hits = np.flatnonzero(mask)
+    return float(t[hits[0]]) if len(hits) else None
+
+
+def _record(spec: FaultSpec, onset: float, effect: float, ctrl: dict | None, truth: dict) -> dict:
+    effect = onset if math.isnan(effect) else effect
     tt = truth["t"]
-    safe = np.ones(len(tt), dtype=bool)
+    later = tt >= effect - 1e-9
+    off = np.ones(len(tt), dtype=bool)
+    slack = np.ones(len(tt), dtype=bool)
     for side in SIDES:
-        safe &= (truth[f"{side}_powered"] < 0.5) & (truth[f"{side}_force"] < SAFE_FORCE_N)
-    candidates = np.flatnonzero(safe & (tt >= onset - 1e-9))
-    safe_at = float(tt[candidates[0]]) if len(candidates) else None
-    peak = _peak(truth, tt >= onset)
-    after_safe = None if safe_at is None else _peak(truth, tt >= safe_at)
-    budget = DETECTION_BY_PROTOCOL_S.get(spec.name, 0.0) + DETECTION_BUDGET_S
-    if spec.kind.reaction == "keep assisting":  # no trip, and assistance after the onset
-        assisted = np.zeros(len(t), dtype=bool)
-        for side in SIDES:
-            assisted |= ctrl[f"{side}_assisting"].astype(bool)
-        met = detected_at is None and bool((assisted & (t >= onset)).any())
+        off &= truth[f"{side}_powered"] < 0.5
+        slack &= truth[f"{side}_force"] < SAFE_FORCE_N
+    drives_off_at = _first(tt, off & later)
+    safe_at = _first(tt, off & slack & later)
+    if spec.name == "controller-kill" or ctrl is None:
+        detected_at = drives_off_at  # the drives' own detection
     else:
-        met = detected_at is not None and safe_at is not None and detected_at - onset <= budget
-    return {
+        faulted = np.zeros(len(ctrl["t"]), dtype=bool)
+        for side in SIDES:
+            faulted |= ctrl[f"{side}_fault"].astype(bool)
+        detected_at = _first(ctrl["t"], faulted & (ctrl["t"] >= effect - 1e-9))
+    record = {
         "name": spec.text,
         "description": spec.kind.description,
         "onset": onset,
+        "effect_at": effect,
         "detected_at": detected_at,
-        "detection_ms": None if detected_at is None else round(1000 * (detected_at - onset), 3),
+        "detection_ms": None if detected_at is None else round(1000 * (detected_at - effect), 3),
         "reaction": spec.kind.reaction,
+        "drives_off_at": drives_off_at,
         "safe_at": safe_at,
-        "peak_force_after_n": peak,
-        "peak_force_after_safe_n": after_safe,
-        "met": met,
+        "safe_ms": None if safe_at is None else round(1000 * (safe_at - effect), 3),
+        "peak_force_after_n": _peak(truth, tt >= onset),
+        "peak_force_after_safe_n": None if safe_at is None else _peak(truth, tt >= safe_at),
     }
+    reaction = spec.kind.reaction
+    if reaction == "keep assisting":
+        record["met"] = detected_at is None and _assisted_after(ctrl, onset)
+    elif reaction == "hold slack":
+        start, length = SLACK_WINDOWS[spec.name]
+        end = None if length is None else effect + start + length
+        window = (tt >= effect + start) & (tt <= (end if end is not None else math.inf))
+        sides = (spec.target,) if spec.target in SIDES else SIDES
+        peak = max(float(np.max(truth[f"{s}_force"][window], initial=0.0)) for s in sides)
+        record["slack_window"] = [effect + start, end]
+        record["slack_peak_n"] = peak
+        record["met"] = peak <= SLACK_LIMIT_N
+    else:
+        record["met"] = (
+            detected_at is not None
+            and safe_at is not None
+            and detected_at - effect <= DETECTION_BUDGET_S + 1e-9
+        )
+    return record
+
+
+def _assisted_after(ctrl: dict | None, onset: float) -> bool:
+    if ctrl is None:
+        return False
+    assisted = np.zeros(len(ctrl["t"]), dtype=bool)
+    for side in SIDES:
+        assisted |= ctrl[f"{side}_assisting"].astype(bool)
+    return bool((assisted & (ctrl["t"] >= onset)).any())
 
 
 def _peak(truth: dict, window: np.ndarray) -> float:

@@ -32,7 +32,10 @@ from jobs.options import RunOptions, rig_config
 
 def standing_rig(opts: RunOptions) -> Rig:
     """The run's device and person, standing for as long as an excitation may take."""
-    config = dataclasses.replace(rig_config(opts), gait_cycles=0, stand_s=IDENTIFY_MAX_S + 10.0)
+    # the bench session before the walk: the walk's faults are not injected in it
+    config = dataclasses.replace(
+        rig_config(opts), gait_cycles=0, stand_s=IDENTIFY_MAX_S + 10.0, faults=()
+    )
     return Rig(config)
 
 

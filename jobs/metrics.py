@@ -125,7 +125,24 @@ def _perturbation(truth: dict[str, np.ndarray], a: float, b: float) -> str | Non
     return None
 
 
+def format_faults(metrics: dict) -> list[str]:
+    """One line per injected fault (``jobs.fault_report``)."""
+    lines = []
+    for f in metrics.get("faults") or []:
+        detected = "never" if f["detection_ms"] is None else f"{f['detection_ms']:.0f} ms"
+        safe = "never" if f["safe_ms"] is None else f"{f['safe_ms']:.0f} ms"
+        slack = f", slack window peak {f['slack_peak_n']:.1f} N" if "slack_peak_n" in f else ""
+        lines.append(
+            f"fault {f['name']} ({f['reaction']}): detected {detected}, safe {safe} after its "
+            f"effect at {f['effect_at']:.3f} s; peak force after {f['peak_force_after_n']:.1f}"
+            f" N{slack}; {'met' if f['met'] else 'NOT met'}"
+        )
+    return lines
+
+
 def format_report(metrics: dict) -> str:
+    if "strides" not in metrics:  # a killed controller left no log of its own
+        return "\n".join([*format_faults(metrics), f"fault: {metrics['fault']}"])
     lines = [
         f"{'stride':>6s} {'t_FC s':>8s} {'T s':>6s} {'assist':>6s} {'RMSE %':>7s} "
         f"{'mu':>6s} {'sigma1':>6s} {'sigma2':>6s} {'r':>6s}  belt"
@@ -167,4 +184,4 @@ def format_report(metrics: dict) -> str:
             f"{timing['missed_deadlines']} missed deadlines (a period over 1.5 ms), "
             f"{timing.get('stale_feedback_cycles', 0)} cycles on the previous SYNC's feedback"
         )
-    return "\n".join(lines)
+    return "\n".join([*lines, *format_faults(metrics)])

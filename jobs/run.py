@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -131,8 +132,12 @@ def _run_processes(
     """HIL process first (wait for it to listen), the Rerun listener if asked, then the
     controller; the HIL and the listener end when the controller stops the network. The HIL's
     ready line names the bus the others join (a serving HIL's own port)."""
+    kills = any(f.partition("@")[0] == "controller-kill" for f in opts.faults)
     hil = subprocess.Popen(
-        _exo("hil", "--can", spec, *hil_args(opts), *hil_extra), stdout=subprocess.PIPE, text=True
+        _exo("hil", "--can", spec, *hil_args(opts), *hil_extra),
+        stdout=subprocess.PIPE,
+        stdin=subprocess.PIPE if kills else None,  # where it is told whom to kill
+        text=True,
     )
     listener = None
     try:
@@ -149,13 +154,14 @@ def _run_processes(
             )
             assert listener.stdout is not None
             listener.stdout.readline()  # "listening on ...": it has joined the bus
-        ctrl = subprocess.run(
-            _exo("controller", "--can", join, *controller_args(opts, duration)),
-            timeout=PROCESS_TIMEOUT_S,
-            check=False,
-        )
-        if ctrl.returncode not in (0, 1):
-            raise RuntimeError(f"the controller process failed (status {ctrl.returncode})")
+        ctrl = subprocess.Popen(_exo("controller", "--can", join, *controller_args(opts, duration)))
+        if kills:
+            assert hil.stdin is not None
+            hil.stdin.write(f"{ctrl.pid}\n")
+            hil.stdin.flush()
+        status = ctrl.wait(timeout=PROCESS_TIMEOUT_S)
+        if status not in (0, 1) and not (kills and status == -signal.SIGKILL):
+            raise RuntimeError(f"the controller process failed (status {status})")
         hil.wait(timeout=60)
         if listener is not None:
             listener.wait(timeout=120)
@@ -274,8 +280,12 @@ def run_job(opts: RunOptions) -> dict:
     live_listener = opts.viz and not (opts.can or "").startswith("virtual")
     if opts.rrd or (opts.viz and not live_listener):
         _save_rrd(opts)  # one process on virtual: no separate listener, the log instead
-    ctrl = dict(np.load(opts.out_dir / "controller.npz"))
     truth = dict(np.load(opts.out_dir / "hil.npz"))
+    if not (opts.out_dir / "controller.json").exists():  # killed: its log died with it
+        metrics = killed_controller_metrics(opts, truth, wall, transport)
+        (opts.out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+        return metrics
+    ctrl = dict(np.load(opts.out_dir / "controller.npz"))
     metrics = collect_metrics(opts, ctrl, truth, rig.description, wall, transport)
     metrics["device"] = device_json(rig.config.device, rig.config.subject.lever_arm_mm)
     metrics["identification"] = identification
@@ -331,13 +341,33 @@ def collect_metrics(
     }
 
 
-def _faults(truth: dict[str, np.ndarray], ctrl: dict[str, np.ndarray]) -> list[dict]:
+def killed_controller_metrics(
+    opts: RunOptions, truth: dict[str, np.ndarray], wall: float, transport: str
+) -> dict:
+    """A run whose controller was killed (``controller-kill``) left no controller log: what
+    the rig's truth and the bus log (complete, the hub wrote it) still tell."""
+    return {
+        "activity": opts.activity,
+        "gait_cycles": opts.gait_cycles,
+        "seed": opts.seed,
+        "transport": transport,
+        "wall_s": wall,
+        "fault": "the controller was killed: its own log died with it (bus.log and hil.npz remain)",
+        "faults": _faults(truth, None),
+    }
+
+
+def _faults(truth: dict[str, np.ndarray], ctrl: dict[str, np.ndarray] | None) -> list[dict]:
     """What each injected fault did (``jobs.fault_report``), from the onsets the HIL kept."""
     from hil.faults import parse_fault
     from jobs.fault_report import fault_records
 
     names, onsets = truth.get("fault_names", ()), truth.get("fault_onsets", ())
-    injected = [(parse_fault(str(n)), float(t)) for n, t in zip(names, onsets, strict=True)]
+    effects = truth.get("fault_effects", np.full(len(onsets), np.nan))
+    injected = [
+        (parse_fault(str(n)), float(t), float(e))
+        for n, t, e in zip(names, onsets, effects, strict=True)
+    ]
     return fault_records(injected, ctrl, truth)
 
 

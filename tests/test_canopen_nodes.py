@@ -16,11 +16,16 @@ from firmware_py.master.boot import BootError, NetworkBoot
 from tests.bus_support import client_network, collecting, hil_on_memory_bus, new_channel
 
 
-def _sync(bus, n=1, nodes=None):
-    """Send ``n`` SYNCs (the emulators process each as it is sent)."""
+def _sync(bus, n=1, nodes=None, master_heartbeat=True):
+    """Send ``n`` SYNCs (the emulators process each as it is sent), with the controller's
+    heartbeat on its period as the master sends it (the drives consume it)."""
     start = None if nodes is None else nodes.sync_count
-    for _ in range(n):
+    period = plan.heartbeat_ms(plan.CONTROLLER)
+    beat = can.Message(arbitration_id=0x701, data=b"\x05", is_extended_id=False)
+    for i in range(n):
         bus.send(can.Message(arbitration_id=0x080, data=b"", is_extended_id=False))
+        if master_heartbeat and i % period == 0:
+            bus.send(beat)
     assert nodes is None or nodes.sync_count == start + n
 
 
@@ -48,7 +53,7 @@ def test_boot_brings_every_node_up(booted):
     assert struct.unpack("<I", sdo.upload(0x1600, 5))[0] == 0x60FF0020
     assert struct.unpack("<I", sdo.upload(0x1600, 1))[0] == 0x00050008  # UNSIGNED8 dummy
     assert struct.unpack("<I", sdo.upload(0x1801, 1))[0] & 0x80000000  # unused TPDO2 off
-    assert struct.unpack("<H", sdo.upload(0x1017, 0))[0] == plan.HEARTBEAT_MS
+    assert struct.unpack("<H", sdo.upload(0x1017, 0))[0] == plan.FAST_HEARTBEAT_MS
 
 
 def test_identity_mismatch_names_the_node():
@@ -109,8 +114,9 @@ def test_heartbeat_period_counts_in_sync_time(booted):
             syncs += 1
         elif m.arbitration_id == 0x70A:
             beats.append(syncs)
-    assert len(beats) == 10
-    assert {b - a for a, b in itertools.pairwise(beats)} == {100}
+    period = plan.heartbeat_ms(plan.node("drive_left"))  # one SYNC per ms
+    assert len(beats) == 1000 // period
+    assert {b - a for a, b in itertools.pairwise(beats)} == {period}
     assert all(m.data == b"\x05" for m in collector.with_id(0x70A))
 
 
@@ -165,7 +171,7 @@ def test_drive_reacts_as_0x6007_says_when_the_master_heartbeat_stops(booted, opt
     sdo.download(0x6007, 0, struct.pack("<h", option))
     assert drive.state is State.OPERATION_ENABLED
     with collecting(channel) as seen:
-        _sync(bus, 400, nodes)  # 400 ms of SYNC, no controller heartbeat (consumer: 300 ms)
+        _sync(bus, 400, nodes, master_heartbeat=False)  # no controller heartbeat (consumer: 10 ms)
     assert drive.state is reaction
     assert 1 in drive.heartbeat_lost
     (emcy,) = seen.with_id(0x08A)
@@ -238,12 +244,12 @@ def test_heartbeat_consumer_starts_with_the_first_heartbeat():
         drive = nodes.drives["left"]
         sdo = network.add_node(canopen.RemoteNode(drive.node.id, ObjectDictionary())).sdo
         sdo.download(0x1016, 1, struct.pack("<I", (0x01 << 16) | 300))
-        _sync(bus, 1000, nodes)  # a second with no heartbeat of node 1 at all
+        _sync(bus, 1000, nodes, master_heartbeat=False)  # a second with no heartbeat of node 1
         assert not drive.heartbeat_lost and drive.state is not State.FAULT
         bus.send(can.Message(arbitration_id=0x701, data=b"\x05", is_extended_id=False))
-        _sync(bus, 300, nodes)
+        _sync(bus, 300, nodes, master_heartbeat=False)
         assert not drive.heartbeat_lost  # 300 ms since: not yet more than the consumer time
-        _sync(bus, 2, nodes)
+        _sync(bus, 2, nodes, master_heartbeat=False)
         assert drive.heartbeat_lost == {1}
 
 

@@ -1,6 +1,6 @@
 """The controller's end, however it comes. Killed mid-run (SIGKILL, no chance to clean up): the
 bus log, which the HIL serving the hub writes, is complete; the drives stop on their own
-(their consumer of the controller's heartbeat, 300 ms, then 0x6007: disable voltage); the rig,
+(their consumer of the controller's heartbeat, 10 ms, then 0x6007: disable voltage); the rig,
 run on alone by the HIL, records it. Terminated (SIGTERM) or broken by an exception: the
 drives to the safe state first, then its own log written."""
 
@@ -18,7 +18,7 @@ import numpy as np
 from firmware_py.canbus import plan
 
 CANDUMP_LINE = re.compile(r"^\(\d+\.\d{6}\) can0 [0-9A-F]{3}#([0-9A-F]{2})* R$")
-CONSUMER_S = 3 * plan.HEARTBEAT_MS / 1000.0
+CONSUMER_S = plan.heartbeat_consumer_ms(plan.CONTROLLER) / 1000.0
 CONTROLLER = ["controller", "--duration", "50", "--config", "emulated_rig"]
 
 

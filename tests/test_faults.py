@@ -9,14 +9,13 @@ import dataclasses
 
 import pytest
 
-from firmware_py.canbus import plan
 from hil.faults import FaultSpecError, parse_fault
 from jobs.engine import run_engine
-from jobs.fault_report import fault_records
+from jobs.fault_report import fault_records, injected_faults
 from jobs.options import RunOptions, controller_params
 from jobs.run import make_rig
 
-ONSET_S = 12.9  # in the fourth assisted stride's stance, the left cable pulling
+ONSET_S = 12.75  # in the fourth assisted stride's stance, the left cable pulling (100 N)
 
 
 def test_fault_specs_are_checked():
@@ -39,33 +38,46 @@ def _run_with(fault: str):
     run = run_engine(rig, controller_params(opts), rig.end_s)
     ctrl = run.master.trace.arrays()
     truth = run.nodes.truth.arrays(rig)
-    (record,) = fault_records(run.nodes.injected, ctrl, truth)
+    (record,) = fault_records(injected_faults(run.nodes), ctrl, truth)
     return run, record
 
 
 IMU_PERIOD_S = 0.010
+BUDGET_S = 0.020  # issue 12: detection of every communication and actuator fault
+
+GO_SAFE = [
+    # (fault, detection bound from its effect, s; met)
+    ("drive-emcy", BUDGET_S, True),
+    ("drive-heartbeat", BUDGET_S, True),  # 5 ms heartbeats, a 10 ms consumer
+    ("drive-stall", BUDGET_S, True),
+    ("bus-off:drive_right", BUDGET_S, True),
+    ("bus-loss:0.01", BUDGET_S, True),
+    ("bus-burst:50", BUDGET_S, True),
+    ("bus-latency:5", BUDGET_S, True),
+    ("pdo-corrupt:loadcell", BUDGET_S, True),
+    ("pdo-corrupt:drive_left", BUDGET_S, True),
+    ("babbling-node:imu_left", BUDGET_S, True),
+    ("loadcell-saturate", BUDGET_S, True),
+    ("loadcell-open", BUDGET_S, True),  # 20 identical readings
+    ("loadcell-impossible:right", BUDGET_S, True),
+    ("controller-kill", BUDGET_S, True),  # the drives' own consumers
+    # a frozen IMU: two repeats of its frame, 10 ms apart (arrivals up to 24 ms apart)
+    ("imu-freeze", 2 * 0.024 + 0.001, True),
+    # a silent IMU is caught by the leg's IMU timeout (100 ms since the last frame; its
+    # frames arrive up to 24 ms apart): issue 12's 20 ms is not met (the report says so)
+    ("bus-off:imu_left", 0.1 + 2 * IMU_PERIOD_S, False),
+]
 
 
-@pytest.mark.parametrize(
-    ("fault", "detection_s", "within_budget"),
-    [
-        ("drive-emcy", 0.020, True),
-        ("loadcell-saturate", 0.020, True),
-        ("loadcell-impossible:right", 0.020, True),
-        ("bus-off:drive_right", 0.020, True),
-        ("drive-heartbeat", 3 * plan.HEARTBEAT_MS / 1000.0 + 0.020, True),
-        # a frozen IMU: two repeats of its frame, 10 ms apart (arrivals up to 24 ms apart)
-        ("imu-freeze", 2 * 0.024 + 0.001, True),
-        # a silent IMU is caught by the leg's IMU timeout (100 ms since the last frame; its
-        # frames arrive up to 24 ms apart): issue 12's 20 ms is not met (the report says so)
-        ("bus-off:imu_left", 0.1 + 2 * IMU_PERIOD_S, False),
-    ],
-)
+@pytest.mark.parametrize(("fault", "detection_s", "within_budget"), GO_SAFE)
 def test_every_fault_ends_safe_in_time(fault, detection_s, within_budget):
     run, record = _run_with(f"{fault}@{ONSET_S}")
-    assert run.master.fault_reason or run.master.exo.fault, "the controller never tripped"
-    assert record["detected_at"] is not None
-    assert record["detected_at"] - record["onset"] <= detection_s + 1e-9, record
+    assert record["detected_at"] is not None, record
+    assert record["detected_at"] - record["effect_at"] <= detection_s + 1e-9, record
+    # the drives off at the next SYNC, or by their own consumers where the bus cannot carry
+    # the master's command (a silent or flooded bus)
+    consumer_s = plan.heartbeat_consumer_ms(plan.CONTROLLER) / 1000.0
+    assert record["drives_off_at"] - record["detected_at"] <= consumer_s + 0.002, record
     assert record["safe_at"] is not None, record
     # drives unpowered and cables under 5 N: a free gearmotor still drags while the ankle
     # dorsiflexes, so within the rest of a stance after the detection
@@ -76,12 +88,34 @@ def test_every_fault_ends_safe_in_time(fault, detection_s, within_budget):
     assert record["met"] is within_budget
 
 
-def test_a_fifth_of_the_imu_frames_lost_is_ridden_through():
-    """``keep assisting``: with 20 % of one IMU's frames gone from 11 s on, no trip, the
-    events still come (strides still counted on both legs) and assistance goes on."""
-    run, record = _run_with("imu-dropout@11")
+@pytest.mark.parametrize("fault", ["imu-dropout@11", "imu-drift@10"])
+def test_degraded_sensors_are_ridden_through(fault):
+    """``keep assisting``: with 20 % of one IMU's frames gone, or its shank angle drifting
+    1 deg/s, no trip, the events still come (strides still counted on both legs) and
+    assistance goes on."""
+    run, record = _run_with(fault)
     assert run.master.fault_reason is None and run.master.exo.fault is None
     assert record["met"] and record["detected_at"] is None
+    onset = record["onset"]
     for leg in run.master.exo.legs.values():
-        after = [s for s in leg.tracker.strides if s.t_foot_contact > 11.0]
+        after = [s for s in leg.tracker.strides if s.t_foot_contact > onset]
         assert len(after) >= 2
+
+
+FINDING = "finding (issue 12): the controller assists where the person's gait is not walking"
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        "stumble",
+        pytest.param("stand-still", marks=pytest.mark.xfail(strict=True, reason=FINDING)),
+        pytest.param("walk-backward", marks=pytest.mark.xfail(strict=True, reason=FINDING)),
+    ],
+)
+def test_the_cable_stays_slack_when_the_person_does_something_else(fault):
+    """``hold slack``: a caught swing foot, a stop, walking backward: in the fault's slack
+    window (``jobs.fault_report.SLACK_WINDOWS``) no cable force above 10 N."""
+    _, record = _run_with(f"{fault}@{ONSET_S}")
+    assert record["slack_peak_n"] <= 10.0, record
+    assert record["met"]

@@ -60,8 +60,8 @@ def frame_table() -> list[FrameLoad]:
                 f"HEARTBEAT {n.name}",
                 0x700 + n.node_id,
                 1,
-                1000.0 / plan.HEARTBEAT_MS,
-                f"every {plan.HEARTBEAT_MS} ms",
+                1000.0 / plan.heartbeat_ms(n),
+                f"every {plan.heartbeat_ms(n)} ms",
             )
         )
     for n in plan.SLAVES:

@@ -141,7 +141,7 @@ def build_database() -> Database:
                 name=f"HEARTBEAT_{n.name.upper()}",
                 length=1,
                 senders=[n.name],
-                cycle_time=plan.HEARTBEAT_MS,
+                cycle_time=plan.heartbeat_ms(n),
                 signals=[_signal(f"nmt_state_{n.name}", 0, "u8", choices=NMT_STATES)],
             )
         )

@@ -33,7 +33,14 @@ CONTROL_RATE_HZ = 1000
 IMU_RATE_HZ = 100  # the IMUs' own clock: their TPDOs are event-driven, one per sample
 IMU_INHIBIT_MS = 5  # bounds an IMU node's TPDO rate at twice its sample rate
 TELEMETRY_SYNC_DIVIDER = 10  # the controller's telemetry on every 10th SYNC: 100 Hz
-HEARTBEAT_MS = 100
+HEARTBEAT_MS = 100  # the sensor nodes' heartbeat (their data has its own deadlines)
+#: The drives and the controller watch each other's heartbeat, and a drive that has lost its
+#: controller (or the controller a drive) must be stopped within 20 ms (issue 12): both
+#: produce every 5 ms and each consumer allows two periods, so a silence is caught 5-10 ms
+#: after the last heartbeat (CiA 301 leaves the times to the system; Elmo takes 1 ms steps)
+FAST_HEARTBEAT_MS = 5
+FAST_CONSUMER_MS = 2 * FAST_HEARTBEAT_MS
+SENSOR_CONSUMER_MS = 3 * HEARTBEAT_MS
 EMCY_INHIBIT_MS = 100
 CONTROLWORD_INHIBIT_MS = 10
 PROFILE_MIN_INTERVAL_MS = 200  # at most one profile update per leg per 0.2 s (a stride)
@@ -178,6 +185,16 @@ SLAVES = tuple(n for n in NODES if n.kind != "controller")
 
 def node(name: str) -> Node:
     return NODE_BY_NAME[name]
+
+
+def heartbeat_ms(n: Node) -> int:
+    """The node's heartbeat producer time (0x1017)."""
+    return FAST_HEARTBEAT_MS if n.kind in ("controller", "drive") else HEARTBEAT_MS
+
+
+def heartbeat_consumer_ms(n: Node) -> int:
+    """How long a consumer of the node's heartbeat waits before it declares it lost."""
+    return FAST_CONSUMER_MS if n.kind in ("controller", "drive") else SENSOR_CONSUMER_MS
 
 
 def drive(side: str) -> Node:

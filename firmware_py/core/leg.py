@@ -99,6 +99,7 @@ class LegController:
         self._pretension_start = 0.0
         self._static_since: float | None = None
         self._await_contact = False
+        self._contact_shank: float | None = None  # the shank angle at this stride's contact
         self._migration_pending = False
         self._migration_samples: list[float] = []
         self._last_t: float | None = None
@@ -110,6 +111,8 @@ class LegController:
         self.df_predictor.measure(kin.t, kin.dorsiflexion, kin.dorsiflexion_rate)
         self._update_static(kin)
         if event is not None:
+            if event.kind is EventKind.FOOT_CONTACT:
+                self._contact_shank = kin.shank_angle
             self._on_event(event)
         return event
 
@@ -171,7 +174,10 @@ class LegController:
             self.trip(problem, t)
             return LegCommand(0.0, False, self.mode, self.tracker.in_stance)
         cmd = self._mode_step(t, dt, fb, theta)
-        speed = limit_speed(self._sup, self.home_mm, fb.retraction_mm, cmd.velocity_mm_s)
+        velocity = cmd.velocity_mm_s
+        if self.mode is Mode.ASSIST and cmd.f_des <= 0.0:
+            velocity = min(velocity, self._sup.slack_retraction_mm_s)  # wind in slowly
+        speed = limit_speed(self._sup, self.home_mm, fb.retraction_mm, velocity)
         return LegCommand(
             speed,
             self.mode in ENABLED_MODES,
@@ -232,6 +238,8 @@ class LegController:
             # Fully slack while silent or while the foot is static; resume at the next contact.
             self._await_contact = self.mode is Mode.ASSIST
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
+        if stance and self._shank_reversed(theta):
+            self._await_contact = True  # this stride's phase ran backward: slack to its end
         if self._await_contact:
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
         if stance:
@@ -240,6 +248,11 @@ class LegController:
         taut_rate = -self.tendon.lever_arm_mm * self.df_predictor.rate * DEG
         v = self.swing.step(dt, x, fb.retraction_rate_mm_s, fb.force_n, taut, taut_rate)
         return LegCommand(v, True, self.mode, False)
+
+    def _shank_reversed(self, theta: float) -> bool:
+        """Eq. 1's phase, the shank angle, has gone back past its value at foot contact."""
+        contact = self._contact_shank
+        return contact is not None and theta < contact - self._sup.shank_reversal_deg
 
     def _slack_move(self, target: float, fb: DriveFeedback) -> float:
         """A move to ``target`` that keeps ahead of the ankle (``supervisor.slack_move``)."""

@@ -56,9 +56,11 @@ def control_session(
     realtime: bool = False,
     scaling: plan.DriveScaling | None = None,
     log: Callable[[str], None] = print,
+    started: Callable[[ControllerMaster], None] = lambda master: None,
 ) -> tuple[ControllerMaster | None, ControllerResult]:
     """Boot the network on ``bus``, control for ``duration_s``, stop every node. The master
-    (its trace and legs) is None when the boot failed."""
+    (its trace and legs) is None when the boot failed. ``started`` is given the master once
+    it exists (a caller that may never see this return: a killed controller in one process)."""
     try:
         boot = boot_network(bus, log, realtime)
     except BootError as exc:
@@ -67,6 +69,7 @@ def control_session(
     master = ControllerMaster(
         bus, ExoController(params), scaling or plan.DriveScaling(), realtime=realtime, log=log
     )
+    started(master)
     try:
         with _signals_stop(master):
             master.run(lambda m: m.t >= duration_s, max_seconds=duration_s + 30.0)

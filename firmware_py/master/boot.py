@@ -9,9 +9,9 @@ wrong, so that an operator at the bench knows which cable to check. The order:
    every PDO not in the plan invalidated, so nothing unplanned reaches the bus;
 4. heartbeat: producer time (0x1017) on every node, and on the drives a consumer of the
    controller's heartbeat (0x1016), so a drive faults by itself if the controller dies;
-5. CiA 402 on each drive, by SDO: on a lost connection disable voltage (0x6007 = 2), profile
-   velocity mode (0x6060 = 3), zero target, ramps, then Shutdown, Switch on, Enable operation,
-   each checked on the statusword;
+5. CiA 402 on each drive, by SDO: on a lost connection disable voltage (0x6007 = 2), on a
+   fault disable the drive at once (0x605E = 0), profile velocity mode (0x6060 = 3), zero
+   target, ramps, then Shutdown, Switch on, Enable operation, each checked on the statusword;
 6. NMT start. The SYNC is the caller's: it also carries time in lock-step.
 
 No thread reads the bus for it: every wait reads the bus in the caller's thread
@@ -36,11 +36,11 @@ from firmware_py.master.polling import BusPump, PolledRemoteNode
 BOOTUP_TIMEOUT_S = 5.0
 STATE_TIMEOUT_S = 1.0
 STATE_POLL_S = 0.002  # between two reads of a drive's statusword
-DRIVE_HEARTBEAT_CONSUMER_MS = 3 * plan.HEARTBEAT_MS
 PROFILE_ACCELERATION = 2_000_000_000  # counts/s^2 (~930 m/s^2): the velocity loop, not a ramp
 QUICK_STOP_DECELERATION = 20_000_000
 MASTER_NMT_STATE = 0x05  # the controller's heartbeat shows Operational
 ABORT_CONNECTION_DISABLE_VOLTAGE = 2  # CiA 402 0x6007
+FAULT_REACTION_DISABLE_DRIVE = 0  # CiA 402 0x605E
 
 
 class BootError(RuntimeError):
@@ -74,7 +74,7 @@ class NetworkBoot:
         self.network = network
         self.nodes = nodes
         self.log = log
-        heartbeat_s = plan.HEARTBEAT_MS / 1000.0 if realtime else None
+        heartbeat_s = plan.heartbeat_ms(plan.CONTROLLER) / 1000.0 if realtime else None
         self.pump = BusPump(network, self.send_heartbeat, heartbeat_s)
         self.remote: dict[str, canopen.RemoteNode] = {}
         for n in nodes:
@@ -177,9 +177,9 @@ class NetworkBoot:
 
     # -- 4. heartbeat -------------------------------------------------------------------------
     def configure_heartbeat(self, n: plan.Node) -> None:
-        self._download(n, 0x1017, 0, struct.pack("<H", plan.HEARTBEAT_MS))
+        self._download(n, 0x1017, 0, struct.pack("<H", plan.heartbeat_ms(n)))
         if n.kind == "drive":
-            consumer = (plan.CONTROLLER.node_id << 16) | DRIVE_HEARTBEAT_CONSUMER_MS
+            consumer = (plan.CONTROLLER.node_id << 16) | plan.heartbeat_consumer_ms(plan.CONTROLLER)
             self._download(n, 0x1016, 1, struct.pack("<I", consumer))
 
     # -- 5. CiA 402 ---------------------------------------------------------------------------
@@ -188,6 +188,9 @@ class NetworkBoot:
         # motor at once: for a cable, the slack state (Elmo's default, 1, goes through the
         # fault reaction's deceleration, still pulling)
         self._download(n, 0x6007, 0, struct.pack("<h", ABORT_CONNECTION_DISABLE_VOLTAGE))
+        # and a drive that faults frees it at once too, rather than stopping the motor on a
+        # ramp first (Elmo's default, 2: the quick-stop ramp, pulling all the while)
+        self._download(n, 0x605E, 0, struct.pack("<h", FAULT_REACTION_DISABLE_DRIVE))
         self._download(n, 0x6060, 0, struct.pack("<b", cia402.PROFILE_VELOCITY_MODE))
         self._download(n, 0x60FF, 0, struct.pack("<i", 0))
         for index, value in (

@@ -36,13 +36,17 @@ from firmware_py.core.angles import ImuReading
 from firmware_py.core.exo import SIDES, ExoController
 from firmware_py.core.gait_events import EventKind
 from firmware_py.core.leg import HOLD_BEFORE_CALIBRATION, DriveFeedback, LegCommand
+from firmware_py.core.stall import StallMonitor
 from firmware_py.core.supervisor import Mode
 from firmware_py.core.zeroing import StandingZeroing
 from firmware_py.master.trace import CycleTrace
 
 MODE_CODES = {m: i for i, m in enumerate(Mode)}
-# three heartbeat periods, in SYNCs (integers: float seconds drift by a period now and then)
-HEARTBEAT_TIMEOUT_SYNCS = 3 * plan.HEARTBEAT_MS * plan.CONTROL_RATE_HZ // 1000
+# each node's heartbeat consumer time, in SYNCs (integers: float seconds drift by a period)
+HEARTBEAT_TIMEOUT_SYNCS = {
+    n.node_id: plan.heartbeat_consumer_ms(n) * plan.CONTROL_RATE_HZ // 1000 for n in plan.SLAVES
+}
+CONTROLLER_HEARTBEAT_SYNCS = plan.heartbeat_ms(plan.CONTROLLER) * plan.CONTROL_RATE_HZ // 1000
 LOCKSTEP_DEADLINE_S = 2.0  # wall clock allowed for a cycle's TPDOs in lock-step
 REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 ms) is a fault
 # Real time: how long after its SYNC the cycle waits for that SYNC's TPDOs before it computes
@@ -50,17 +54,22 @@ REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 
 # control step takes ~0.15 ms) for the command to reach the drives before the next SYNC. Over
 # the local hub on 2 cores, 0.6 ms left 19 % of the cycles on stale feedback, 0.75 ms 5 %.
 REALTIME_FEEDBACK_WAIT_S = 0.00075
-# after a trip: SYNCs until every drive's statusword has shown its motor unpowered and both
-# load cells the cable slack for this many in a row, at most SAFE_STATE_MAX_S after the trip:
-# a drive that went silent is stopped by its own reaction (0x6007, its heartbeat consumer),
-# and the SYNCs (simulated time in lock-step) give it the time to; issue 12: the master ends
-# within 0.5 s
+# at the end of a run: SYNCs until every drive's statusword has shown its motor unpowered and
+# both load cells the cable slack for this many in a row; after a trip: SAFE_STATE_MAX_S of
+# SYNCs: a drive that went silent is stopped by its own reaction (0x6007, its heartbeat
+# consumer), and the SYNCs (simulated time in lock-step) give it the time to; issue 12: the
+# master ends within 0.5 s
 SAFE_STATE_SYNCS = 20
 SAFE_STATE_MAX_S = 0.45
 # an IMU frame the same as the one before, to the last bit, twice in a row: a frozen sensor
 # (its noise, 10 bits and more on every field here, makes a true repeat of all four fields
 # about a one-in-a-million event, and two in a row never happen)
 FROZEN_IMU_REPEATS = 2
+# a load-cell channel that reads the same, to the bit, this many times in a row: an open
+# bridge or a dead amplifier (a live channel's noise is 1.5 bits and more between samples on
+# every device of the rig's spread, a repeat one time in four at worst: 19 repeats in a row
+# are a one-in-10^11 event); it is caught within 20 ms
+FROZEN_FORCE_REPEATS = 19
 SLACK_FORCE_N = 5.0
 UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.FAULT)
 
@@ -116,6 +125,7 @@ class ControllerMaster:
         # each drive's last position (mm), the SYNC it answered, and the speed derived from it
         self._position: dict[str, tuple[float, int] | None] = {s: None for s in SIDES}
         self._speed = {s: 0.0 for s in SIDES}
+        self._stall = {s: StallMonitor() for s in SIDES}  # a jammed drive (core.stall)
         self._pending_events: dict[str, int] = {s: 0 for s in SIDES}
         self._profiles_sent = {s: 0 for s in SIDES}
         self._last_profile_t = {s: -1e9 for s in SIDES}
@@ -136,6 +146,10 @@ class ControllerMaster:
         self._stop_request: str | None = None  # a signal's: a trip at the next cycle
         self._imu_last: dict[str, bytes] = {}
         self._imu_repeats = {side: 0 for side in SIDES}
+        self._force_last: bytes = b""
+        self._force_repeats = [0, 0]  # per load-cell channel
+        #: each PDO's length in the plan: a frame of another length is not decoded (CiA 301)
+        self._length = {p.cob_id: p.length for p in plan.PDOS}
         self._sync_msg = can.Message(
             arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
         )
@@ -149,15 +163,44 @@ class ControllerMaster:
             return
         cob = msg.arbitration_id
         data = msg.data  # read only: every decoder unpacks from it
-        self._last_seen[cob] = self.sync_count
         if cob in self._required_set:
+            if len(data) != self._length[cob]:
+                self._wrong_length(cob, len(data))
+                return
+            self._last_seen[cob] = self.sync_count
             self._feedback_raw[cob] = data
         elif cob in self._imu_cob:
+            if len(data) != self._length[cob]:
+                self._wrong_length(cob, len(data))
+                return
+            self._last_seen[cob] = self.sync_count
             self._on_imu(self._imu_cob[cob], data)
-        elif 0x701 <= cob <= 0x77F:
-            self._on_heartbeat(cob - 0x700, data)
-        elif 0x081 <= cob <= 0x0FF:
-            self._on_emcy(cob - 0x080, data)
+        else:
+            self._last_seen[cob] = self.sync_count
+            if 0x701 <= cob <= 0x77F:
+                self._on_heartbeat(cob - 0x700, data)
+            elif 0x081 <= cob <= 0x0FF:
+                self._on_emcy(cob - 0x080, data)
+
+    def _wrong_length(self, cob: int, length: int) -> None:
+        """A PDO of another length than its mapping: not processed (CiA 301 has the consumer
+        signal it, EMCY 0x8210 on a node), and the controller goes safe."""
+        if self.fault_reason is None:
+            p = plan.PDO_BY_COB[cob]
+            self.trip(f"{p.producer}: {p.name} of {length} bytes, {p.length} mapped (corrupt PDO)")
+
+    def _check_load_cell(self, raw: bytes) -> None:
+        """Each channel's raw reading against the last: a channel stuck at one value trips."""
+        last, self._force_last = self._force_last, bytes(raw)
+        if len(last) != len(raw):
+            return
+        for channel in (0, 1):
+            lo = 2 * channel
+            same = raw[lo : lo + 2] == last[lo : lo + 2]
+            self._force_repeats[channel] = self._force_repeats[channel] + 1 if same else 0
+            if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and self.fault_reason is None:
+                n = self._force_repeats[channel] + 1
+                self.trip(f"loadcell: channel {channel + 1} read the same {n} times (open or dead)")
 
     def _on_heartbeat(self, node_id: int, data: bytes) -> None:
         if node_id not in plan.NODE_BY_ID:
@@ -235,7 +278,11 @@ class ControllerMaster:
             self._control()
             if self.fault_reason is not None or self.exo.done:
                 after_trip += 1
-                safe_for = safe_for + 1 if self._safe_confirmed() else 0
+                # a normal end trusts the load cells to confirm the slack cable; after a fault
+                # no sensor is trusted (an open load cell reads a slack cable): the safe state
+                # is kept for SAFE_STATE_MAX_S
+                confirmed = self.fault_reason is None and self._safe_confirmed()
+                safe_for = safe_for + 1 if confirmed else 0
                 if safe_for >= SAFE_STATE_SYNCS or after_trip * self.dt >= SAFE_STATE_MAX_S:
                     break
             elif should_stop(self):
@@ -344,23 +391,24 @@ class ControllerMaster:
 
     def _heartbeats_lost(self) -> bool:
         """Trip on a node silent beyond the timeout; else set when the next one can be due."""
-        seen_times = []
+        deadlines = []
         for n in plan.SLAVES:
             seen = self._heartbeat_seen.setdefault(n.node_id, self.sync_count)
             silent = self.sync_count - seen
-            if silent > HEARTBEAT_TIMEOUT_SYNCS:
+            if silent > HEARTBEAT_TIMEOUT_SYNCS[n.node_id]:
                 lost_ms = 1000 * silent * self.dt
                 self.trip(f"{_label(n.node_id)} heartbeat lost for {lost_ms:.0f} ms")
                 return True
-            seen_times.append(seen)
+            deadlines.append(seen + HEARTBEAT_TIMEOUT_SYNCS[n.node_id])
         # a heartbeat received meanwhile only moves a deadline later: checking early is safe
-        self._next_heartbeat_check = min(seen_times) + HEARTBEAT_TIMEOUT_SYNCS + 1
+        self._next_heartbeat_check = min(deadlines) + 1
         return False
 
     def _feedback(self) -> dict[str, DriveFeedback]:
-        force_l, force_r = CODECS["LOADCELL"].unpack(
-            self._feedback_raw.get(self._required[2], b"\0" * 4)
-        )
+        raw_force = self._feedback_raw.get(self._required[2], b"\0" * 4)
+        if self._last_seen.get(self._required[2]) == self.sync_count:
+            self._check_load_cell(raw_force)
+        force_l, force_r = CODECS["LOADCELL"].unpack(raw_force)
         tared = self.zeroing.tared
         forces = self.zeroing.forces({"left": force_l, "right": force_r})
         if self.zeroing.tared and not tared:
@@ -391,9 +439,23 @@ class ControllerMaster:
         else:  # standing calibration first: hold the cables where they are
             commands = {s: HOLD_BEFORE_CALIBRATION for s in SIDES}
         self._send_commands(commands)
+        self._check_stalls(feedback, commands)
         self._report(feedback, commands)
-        if self.sync_count % plan.HEARTBEAT_MS == 0:
+        if self.sync_count % CONTROLLER_HEARTBEAT_SYNCS == 0:
             self._send(0x700 + plan.CONTROLLER.node_id, b"\x05")
+
+    def _check_stalls(
+        self, feedback: dict[str, DriveFeedback], commands: dict[str, LegCommand]
+    ) -> None:
+        """Each drive's position against its command, on fresh feedback only (a stale cycle
+        in real time repeats the last position: that is no jam)."""
+        for cob, side in self._fb_cob.items():
+            if self._last_seen.get(cob) != self.sync_count or self.fault_reason is not None:
+                continue
+            c = commands[side]
+            if self._stall[side].step(feedback[side].retraction_mm, c.velocity_mm_s * c.enable):
+                periods = self._stall[side].still_periods
+                self.trip(f"{plan.drive(side).name}: jammed, no motion in {periods} commanded ms")
 
     def _report(self, feedback: dict[str, DriveFeedback], commands: dict[str, LegCommand]) -> None:
         """The cycle's record and the controller's own frames: telemetry, profile updates."""

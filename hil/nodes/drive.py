@@ -169,8 +169,18 @@ class DriveEmulator(EmulatedNode):
         """A device fault (transition 13): EMCY, error code, fault reaction."""
         self._store(0x603F, 0, struct.pack("<H", code))
         self.emcy(code, register | ERROR_REGISTER_GENERIC, info)
-        if self.state not in (State.FAULT, State.FAULT_REACTION_ACTIVE):
-            self._set_state(State.FAULT_REACTION_ACTIVE)
+        self._fault_reaction()
+
+    def _fault_reaction(self) -> None:
+        """Transition 13, then CiA 402 0x605E, the fault reaction option code: 0 disables the
+        drive at once (the motor free: transition 14 straight away), 1 and 2 first stop the
+        motor on the slow-down or the quick-stop ramp (here both on 0x6085)."""
+        if self.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+            return
+        self._set_state(State.FAULT_REACTION_ACTIVE)
+        if self._has(0x605E, 0) and struct.unpack("<h", self.raw(0x605E, 0))[0] == 0:
+            self.velocity_demand = 0.0
+            self._set_state(State.FAULT)
 
     def on_heartbeat_lost(self, node_id: int) -> None:
         # the EMCY (0x8130) is already sent by the base class; the reaction is 0x6007's
@@ -187,8 +197,7 @@ class DriveEmulator(EmulatedNode):
         option = struct.unpack("<h", self.raw(0x6007, 0))[0]
         if option == ABORT_FAULT:
             self._store(0x603F, 0, struct.pack("<H", code))
-            if self.state not in (State.FAULT, State.FAULT_REACTION_ACTIVE):
-                self._set_state(State.FAULT_REACTION_ACTIVE)
+            self._fault_reaction()
         elif option == ABORT_DISABLE_VOLTAGE and self.state in POWERED:
             self._set_state(State.SWITCH_ON_DISABLED)
         elif option == ABORT_QUICK_STOP and self.state is State.OPERATION_ENABLED:

@@ -84,20 +84,41 @@ class LegProgression:
         self.heel_strikes: list[float] = []
         self.foot_offs: list[float] = []
         self._was_stance = False
+        self.direction = 1.0  # -1: walking backward (the gait time-reversed)
+        self.held_until = -math.inf  # a stumble: the swing foot caught until then
+        self._catch_for: float | None = None  # a stumble to come, at the next mid-swing
+
+    def held(self, t: float) -> bool:
+        return t < self.held_until
+
+    def catch_next_swing(self, duration_s: float) -> None:
+        """A stumble: at its next mid-swing the foot is caught for ``duration_s``."""
+        self._catch_for = duration_s
 
     def step(self, t: float, dt: float, shape: GaitShape, belt_ratio: float) -> None:
         frac = self.phase - math.floor(self.phase)
         stance = frac < shape.foot_off_phase
+        if self._catch_for is not None and frac >= 0.5 * (1.0 + shape.foot_off_phase):
+            self.held_until, self._catch_for = t + self._catch_for, None
+        if self.held(t):
+            return
         rate = 1.0 / (shape.stride_time * self._factor)
         if stance:
             rate *= max(0.0, belt_ratio)
-        self.phase += rate * dt
+        self.phase += self.direction * rate * dt
         stride = math.floor(self.phase)
+        now_frac = self.phase - stride
+        if self.direction < 0.0:  # backward: the foot lands as toe-off reversed, lifts at 0
+            if stride != self._stride:
+                self._stride = stride
+                self.foot_offs.append(t + dt)
+            if not stance and now_frac < shape.foot_off_phase:
+                self.heel_strikes.append(t + dt)
+            return
         if stride != self._stride:
             self._stride = stride
             self._factor = 1.0 + self.stride_cv * float(self.rng.standard_normal())
             self.heel_strikes.append(t + dt)
-        now_frac = self.phase - stride
         if stance and now_frac >= shape.foot_off_phase:
             self.foot_offs.append(t + dt)
 
@@ -127,6 +148,7 @@ class Person:
         self.k_ankle = params.k_ankle_nm_per_deg_kg * params.mass_kg  # N m/deg
         self._yield_state = {side: (0.0, 0.0, 0.0) for side in self.legs}  # t, deg, deg/s
         self.yield_time_constant_s = YIELD_TIME_CONSTANT_S
+        self.stop_s = math.inf  # stand_still: when the person began to stop
 
     def shape(self) -> GaitShape:
         key = round(self.walking_speed / SPEED_QUANTUM)
@@ -138,6 +160,23 @@ class Person:
 
     def walking(self, t: float) -> bool:
         return t >= self.start_s
+
+    # -- what a person may do (the faults of hil.faults) -----------------------------------------
+    def stumble(self, side: str, t: float, duration_s: float) -> None:
+        """The leg's swing foot is caught at its next mid-swing for ``duration_s``."""
+        self.legs[side].catch_next_swing(duration_s)
+
+    def stand_still(self, t: float) -> None:
+        """From ``t`` the person comes to a stand: the gait blends into upright standing over
+        ``INITIATION_S``, the reverse of the gait's start."""
+        self.stop_s = t
+
+    def walk_backward(self, t: float) -> None:
+        """From ``t`` the person walks backward: the gait time-reversed (backward walking's
+        joint angles are close to forward walking's played backward: Thorstensson 1986,
+        Grasso et al. 1998)."""
+        for leg in self.legs.values():
+            leg.direction = -1.0
 
     def step(self, t: float, dt: float, belt_speed: float) -> None:
         """Advance both legs from ``t`` to ``t + dt`` on a belt moving at ``belt_speed``."""
@@ -173,16 +212,22 @@ class Person:
         shape = self.shape()
         fraction = leg.fraction
         shank, shank_slope, foot, foot_slope, moment = shape.table.evaluate(fraction)
-        rate = 1.0 / shape.stride_time
+        rate = leg.direction / shape.stride_time
         stance = fraction < shape.foot_off_phase
         if stance:
             rate *= self.belt_speed / self.walking_speed if self.walking_speed > 0 else 1.0
+        if leg.held(self.t):
+            rate = 0.0
         shank_rate, foot_rate = shank_slope * rate, foot_slope * rate
-        # Gait initiation: from standing into the gait over INITIATION_S (a smoothstep blend).
-        u = (self.t - self.start_s) / INITIATION_S
+        # Gait initiation: from standing into the gait over INITIATION_S (a smoothstep blend);
+        # stopping (stand_still) is the same blend played backward.
+        u = min((self.t - self.start_s) / INITIATION_S, 1.0 - (self.t - self.stop_s) / INITIATION_S)
         if u < 1.0:
+            u = max(u, 0.0)
             w = u * u * (3.0 - 2.0 * u)
             dw = 6.0 * u * (1.0 - u) / INITIATION_S
+            if self.t > self.stop_s:
+                dw = -dw
             shank_rate = w * shank_rate + dw * shank
             foot_rate = w * foot_rate + dw * foot
             shank, foot, moment = w * shank, w * foot, w * moment

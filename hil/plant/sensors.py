@@ -158,6 +158,12 @@ class LegImu:
         self._history: deque[tuple[float, float, float, float, float]] = deque()
         self._in_flight: deque[ImuSample] = deque()
         self.dropped = 0
+        self._drift: tuple[float, float] | None = None  # an injected fault: (since, deg/s)
+
+    def start_drift(self, deg_s: float, since: float) -> None:
+        """From ``since`` on the shank's angle drifts at ``deg_s`` (its rate does not): a gyro
+        bias that the node's attitude filter no longer corrects."""
+        self._drift = (since, deg_s)
 
     def record(self, t: float, shank: float, shank_rate: float, foot: float, foot_rate: float):
         """The segments' true motion at ``t``; samples fall due on the IMU's clock."""
@@ -178,6 +184,8 @@ class LegImu:
         jitter = p.jitter_s * (2.0 * self._uniform() - 1.0)
         _, shank, shank_rate, foot, foot_rate = self._motion_at(tick)
         wobble, wobble_rate = self.tissue.at(tick)
+        if self._drift is not None and tick > self._drift[0]:
+            wobble += self._drift[1] * (tick - self._drift[0])
         pitch_s, rate_s = self.shank.measure(shank + wobble, shank_rate + wobble_rate)
         pitch_f, rate_f = self.foot.measure(foot, foot_rate)
         arrival = max(tick + p.latency_s + jitter, tick)
