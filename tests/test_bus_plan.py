@@ -18,9 +18,9 @@ def test_worst_case_frame_bits():
         busload.worst_case_bits(9)
 
 
-def test_plan_fits_sixty_percent_at_one_megabit():
+def test_plan_fits_its_budget_at_one_megabit():
     rep = busload.report(1_000_000)
-    assert rep["load_percent_worst"] <= 60.0
+    assert rep["load_percent_worst"] <= busload.LOAD_LIMIT_PERCENT == 65.0
     assert sum(f["load_percent"] for f in rep["frames"]) == pytest.approx(rep["load_percent_worst"])
     names = {f["name"] for f in rep["frames"]}
     assert {"SYNC", "DRIVE_CMD", "DRIVE_FB_LEFT", "LOADCELL", "IMU_RIGHT"} <= names
@@ -33,7 +33,7 @@ def test_plan_fits_sixty_percent_at_one_megabit():
 def test_bus_load_command(capsys):
     assert main(["bus-load", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["load_percent_worst"] <= 60.0 and rep["bitrate"] == 1_000_000
+    assert rep["load_percent_worst"] <= 65.0 and rep["bitrate"] == 1_000_000
     assert main(["bus-load", "--bitrate", "500000"]) == 1  # over the limit at 500 kbit/s
     assert "total (worst case)" in capsys.readouterr().out
 

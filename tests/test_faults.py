@@ -9,6 +9,7 @@ import dataclasses
 
 import pytest
 
+from firmware_py.canbus import plan
 from hil.faults import FaultSpecError, parse_fault
 from jobs.engine import run_engine
 from jobs.fault_report import fault_records, injected_faults

@@ -18,7 +18,10 @@ from dataclasses import dataclass
 from firmware_py.canbus import plan
 
 DEFAULT_BITRATE = 1_000_000
-LOAD_LIMIT_PERCENT = 60.0
+#: the plan's budget at 1 Mbit/s, worst case: 60 % for the 1 kHz loop and its sensors (the
+#: choices plan.py names), and the 5 ms heartbeats of the drives and the controller that
+#: stop a lost drive or a dead controller within 20 ms (issue 12) take 3.9 % more
+LOAD_LIMIT_PERCENT = 65.0
 
 
 def worst_case_bits(data_bytes: int) -> int:

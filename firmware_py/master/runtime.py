@@ -198,7 +198,8 @@ class ControllerMaster:
             lo = 2 * channel
             same = raw[lo : lo + 2] == last[lo : lo + 2]
             self._force_repeats[channel] = self._force_repeats[channel] + 1 if same else 0
-            if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and self.fault_reason is None:
+            tripped = self.fault_reason is not None or self.exo.fault is not None
+            if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and not tripped:
                 n = self._force_repeats[channel] + 1
                 self.trip(f"loadcell: channel {channel + 1} read the same {n} times (open or dead)")
 
@@ -281,7 +282,8 @@ class ControllerMaster:
                 # a normal end trusts the load cells to confirm the slack cable; after a fault
                 # no sensor is trusted (an open load cell reads a slack cable): the safe state
                 # is kept for SAFE_STATE_MAX_S
-                confirmed = self.fault_reason is None and self._safe_confirmed()
+                faulted = self.fault_reason is not None or self.exo.fault is not None
+                confirmed = not faulted and self._safe_confirmed()
                 safe_for = safe_for + 1 if confirmed else 0
                 if safe_for >= SAFE_STATE_SYNCS or after_trip * self.dt >= SAFE_STATE_MAX_S:
                     break
