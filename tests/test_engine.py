@@ -18,8 +18,8 @@ def test_a_crashed_node_set_ends_the_run_with_its_error(monkeypatch):
     rig = standing_rig(strides=1)
 
     def break_the_load_cell(nodes):
-        def crash(t: float) -> None:
-            if t >= 0.5:
+        def crash(t: float) -> None:  # before its unchanging reading would trip (20 ms)
+            if t >= 0.01:
                 raise RuntimeError("load cell firmware bug")
 
         nodes.loadcell.device_step = crash

@@ -12,7 +12,7 @@ from firmware_py.core.exo import ExoController
 from firmware_py.core.supervisor import Mode
 from firmware_py.master import runtime
 from firmware_py.master.app import boot_network
-from firmware_py.master.runtime import ControllerMaster
+from firmware_py.master.runtime import SAFE_STATE_MAX_S, ControllerMaster
 from hil.gait_data import shared_gait_dir
 from tests.bus_support import hil_on_memory_bus, new_channel, standing_rig
 
@@ -79,7 +79,8 @@ def test_drive_fault_trips_both_legs():
         assert "drive_right (node 11) EMCY 0x2310" in master.fault_reason
         assert all(leg.mode is Mode.FAULT for leg in master.exo.legs.values())
         assert nodes.drives["left"].state is State.SWITCH_ON_DISABLED  # disable voltage
-        assert master.t < 1.6  # stopped within the safe-state SYNCs after the fault
+        # ended after the safe-state SYNCs that follow a fault (0.45 s: issue 12's 0.5 s)
+        assert master.t <= 1.5 + SAFE_STATE_MAX_S + 0.002
 
 
 def test_heartbeat_loss_names_the_node():
