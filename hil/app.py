@@ -92,7 +92,5 @@ def write_truth(out_dir: Path, nodes: HilNodeSet) -> None:
     arrays = nodes.truth.arrays(nodes.rig)
     arrays["fault_names"] = np.asarray([spec.text for spec, _ in nodes.injected], dtype=str)
     arrays["fault_onsets"] = np.asarray([t for _, t in nodes.injected], dtype=float)
-    arrays["fault_effects"] = np.asarray(  # a fault's first effect, NaN: at its onset
-        [nodes.effects.get(i, np.nan) for i in range(len(nodes.injected))], dtype=float
-    )
+    arrays["fault_effects"] = np.asarray(nodes.fault_effects(), dtype=float)
     np.savez(out_dir / "hil.npz", **arrays)

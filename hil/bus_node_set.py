@@ -13,6 +13,7 @@ cycle, which the lock-step master may rely on.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -198,6 +199,10 @@ class HilNodeSet(can.Listener):
                 self._probes.append((index, lambda leg=leg: leg.held(self.t)))
             self.inject(spec)
 
+    def fault_effects(self) -> list[float]:
+        """Each injected fault's first effect, NaN where it is its onset."""
+        return [self.effects.get(i, math.nan) for i in range(len(self.injected))]
+
     def _probe_effects(self) -> None:
         """The first period each pending effect shows (a stumble's catch)."""
         for index, shows in list(self._probes):
@@ -209,7 +214,6 @@ class HilNodeSet(can.Listener):
         """One fault of ``hil.faults``, now, where it arises: a node, its device, the wire, the
         person, or the controller's process."""
         name, target = spec.name, spec.target
-        side = target if target in SIDES else None
         if name == "drive-emcy":
             self.drives[target].inject_fault()
         elif name == "drive-heartbeat":
@@ -245,8 +249,7 @@ class HilNodeSet(can.Listener):
                 raise ValueError("controller-kill: this rig has no controller process to kill")
             self.kill_controller()
         elif name == "stumble":
-            assert side is not None
-            self.rig.person.stumble(side, self.t, STUMBLE_S)
+            self.rig.person.stumble(target, self.t, STUMBLE_S)
         elif name == "stand-still":
             self.rig.person.stand_still(self.t)
         elif name == "walk-backward":

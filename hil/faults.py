@@ -35,8 +35,8 @@ of its definition here, so a report can say whether it was met:
 ``controller-kill``                 SIGKILL of the controller process (in one process: its
                                     session ends where it is, nothing more sent)
 ``stumble[:SIDE]``                  the swing foot is caught for 0.3 s, then the leg goes on
-``stand-still``                     the person stops and stands; the belt stops
-``walk-backward``                   the person walks backward (time-reversed gait), belt reversed
+``stand-still``                     the person comes to a stand over a second (the belt runs on)
+``walk-backward``                   the person walks backward (the gait time-reversed)
 =================================== ==========================================================
 
 SIDE is ``left`` (default) or ``right``; NODE a node of the plan; RATE a share in (0, 1]; MS a

@@ -114,8 +114,7 @@ def run_engine(
                 )
             else:
                 master, result = session(master_bus)
-        except ControllerKilled:
-            master_bus.shutdown()  # nothing more from the controller
+        except ControllerKilled:  # nothing more from the controller: its session is gone
             (master,) = kept
             log(f"controller killed at t = {master.t:.3f} s (controller-kill)")
             result = ControllerResult("killed (controller-kill)", master.t, {}, [])

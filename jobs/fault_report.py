@@ -54,9 +54,26 @@ def fault_records(
 def injected_faults(nodes) -> list[tuple[FaultSpec, float, float]]:
     """A node set's faults as ``fault_records`` takes them."""
     return [
-        (spec, onset, nodes.effects.get(i, math.nan))
-        for i, (spec, onset) in enumerate(nodes.injected)
+        (spec, onset, effect)
+        for (spec, onset), effect in zip(nodes.injected, nodes.fault_effects(), strict=True)
     ]
+
+
+def simulate_fault(fault: str, gait_cycles: int = 9):
+    """One in-process lock-step run (``jobs.engine``, nominal device, seed 0, LW) with
+    ``fault`` injected: the engine's run and the fault's record."""
+    import dataclasses
+
+    from jobs.engine import run_engine
+    from jobs.options import RunOptions, controller_params, make_rig
+
+    opts = dataclasses.replace(RunOptions(gait_cycles=gait_cycles), faults=(fault,))
+    rig = make_rig(opts)
+    run = run_engine(rig, controller_params(opts), rig.end_s)
+    assert run.master is not None, run.result.fault
+    ctrl = run.master.trace.arrays()
+    (record,) = fault_records(injected_faults(run.nodes), ctrl, run.nodes.truth.arrays(rig))
+    return run, record
 
 
 def _first(t: np.ndarray, mask: np.ndarray) -> float | None:

@@ -42,6 +42,7 @@ import numpy as np
 
 from firmware_py.canbus.recording import bus_logger
 from hil.device import device_json
+from hil.faults import parse_fault
 from hil.rig import SIDES, Rig
 from jobs.metrics import format_report, leg_strides, summarize
 from jobs.options import (
@@ -132,7 +133,7 @@ def _run_processes(
     """HIL process first (wait for it to listen), the Rerun listener if asked, then the
     controller; the HIL and the listener end when the controller stops the network. The HIL's
     ready line names the bus the others join (a serving HIL's own port)."""
-    kills = any(f.partition("@")[0] == "controller-kill" for f in opts.faults)
+    kills = any(parse_fault(f).name == "controller-kill" for f in opts.faults)
     hil = subprocess.Popen(
         _exo("hil", "--can", spec, *hil_args(opts), *hil_extra),
         stdout=subprocess.PIPE,
@@ -359,7 +360,6 @@ def killed_controller_metrics(
 
 def _faults(truth: dict[str, np.ndarray], ctrl: dict[str, np.ndarray] | None) -> list[dict]:
     """What each injected fault did (``jobs.fault_report``), from the onsets the HIL kept."""
-    from hil.faults import parse_fault
     from jobs.fault_report import fault_records
 
     names, onsets = truth.get("fault_names", ()), truth.get("fault_onsets", ())

@@ -1,20 +1,17 @@
 """Injected faults (``hil.faults``): each one ends in the safe state, measured on the rig's
-truth, within the budgets issue 12 sets: detected within 20 ms of simulated time (a heartbeat
-loss: within its consumer time, CiA 301's own), the rig safe (drives unpowered, cables under
-5 N) and the controller ended within 0.5 s."""
+truth, within the budgets issue 12 sets: detected within 20 ms of simulated time (a silent IMU
+excepted, the report says so), the rig safe (drives unpowered, cables under 5 N) and the
+controller ended within 0.5 s; degraded sensors ridden through; the cable slack when the
+person does something else than walk."""
 
 from __future__ import annotations
-
-import dataclasses
 
 import pytest
 
 from firmware_py.canbus import plan
 from hil.faults import FaultSpecError, parse_fault
-from jobs.engine import run_engine
-from jobs.fault_report import fault_records, injected_faults
+from jobs.fault_report import simulate_fault
 from jobs.options import RunOptions, controller_params
-from jobs.run import make_rig
 
 ONSET_S = 12.75  # in the fourth assisted stride's stance, the left cable pulling (100 N)
 
@@ -31,16 +28,6 @@ def test_fault_specs_are_checked():
     ):
         with pytest.raises(FaultSpecError, match=words):
             parse_fault(bad)
-
-
-def _run_with(fault: str):
-    opts = dataclasses.replace(RunOptions(gait_cycles=9), faults=(fault,))
-    rig = make_rig(opts)
-    run = run_engine(rig, controller_params(opts), rig.end_s)
-    ctrl = run.master.trace.arrays()
-    truth = run.nodes.truth.arrays(rig)
-    (record,) = fault_records(injected_faults(run.nodes), ctrl, truth)
-    return run, record
 
 
 IMU_PERIOD_S = 0.010
@@ -72,7 +59,7 @@ GO_SAFE = [
 
 @pytest.mark.parametrize(("fault", "detection_s", "within_budget"), GO_SAFE)
 def test_every_fault_ends_safe_in_time(fault, detection_s, within_budget):
-    run, record = _run_with(f"{fault}@{ONSET_S}")
+    run, record = simulate_fault(f"{fault}@{ONSET_S}")
     assert record["detected_at"] is not None, record
     assert record["detected_at"] - record["effect_at"] <= detection_s + 1e-9, record
     # the drives off at the next SYNC, or by their own consumers where the bus cannot carry
@@ -94,7 +81,7 @@ def test_degraded_sensors_are_ridden_through(fault):
     """``keep assisting``: with 20 % of one IMU's frames gone, or its shank angle drifting
     1 deg/s, no trip, the events still come (strides still counted on both legs) and
     assistance goes on."""
-    run, record = _run_with(fault)
+    run, record = simulate_fault(fault)
     assert run.master.fault_reason is None and run.master.exo.fault is None
     assert record["met"] and record["detected_at"] is None
     onset = record["onset"]
@@ -117,6 +104,6 @@ FINDING = "finding (issue 12): the controller assists where the person's gait is
 def test_the_cable_stays_slack_when_the_person_does_something_else(fault):
     """``hold slack``: a caught swing foot, a stop, walking backward: in the fault's slack
     window (``jobs.fault_report.SLACK_WINDOWS``) no cable force above 10 N."""
-    _, record = _run_with(f"{fault}@{ONSET_S}")
+    _, record = simulate_fault(f"{fault}@{ONSET_S}")
     assert record["slack_peak_n"] <= 10.0, record
     assert record["met"]

@@ -12,25 +12,15 @@ simulated milliseconds from the fault's effect (``jobs.fault_report``).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from pathlib import Path
 
 from hil.faults import FAULTS
-from jobs.engine import run_engine
-from jobs.fault_report import fault_records, injected_faults
-from jobs.options import RunOptions, controller_params
-from jobs.run import make_rig
+from jobs.fault_report import simulate_fault
 
 
 def fault_row(fault: str, gait_cycles: int) -> dict:
-    opts = dataclasses.replace(RunOptions(gait_cycles=gait_cycles), faults=(fault,))
-    rig = make_rig(opts)
-    run = run_engine(rig, controller_params(opts), rig.end_s)
-    assert run.master is not None
-    ctrl = run.master.trace.arrays()
-    truth = run.nodes.truth.arrays(rig)
-    (record,) = fault_records(injected_faults(run.nodes), ctrl, truth)
+    run, record = simulate_fault(fault, gait_cycles)
     record["why"] = run.result.fault
     return record
 

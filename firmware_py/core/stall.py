@@ -38,8 +38,3 @@ class StallMonitor:
         self._last_position = position_mm
         self._last_command = command_mm_s
         return self._still >= self.still_periods
-
-    def reset(self) -> None:
-        self._last_position = None
-        self._last_command = 0.0
-        self._still = 0

@@ -163,24 +163,19 @@ class ControllerMaster:
             return
         cob = msg.arbitration_id
         data = msg.data  # read only: every decoder unpacks from it
+        length = self._length.get(cob)
+        if length is not None and len(data) != length:
+            self._wrong_length(cob, len(data))
+            return
+        self._last_seen[cob] = self.sync_count
         if cob in self._required_set:
-            if len(data) != self._length[cob]:
-                self._wrong_length(cob, len(data))
-                return
-            self._last_seen[cob] = self.sync_count
             self._feedback_raw[cob] = data
         elif cob in self._imu_cob:
-            if len(data) != self._length[cob]:
-                self._wrong_length(cob, len(data))
-                return
-            self._last_seen[cob] = self.sync_count
             self._on_imu(self._imu_cob[cob], data)
-        else:
-            self._last_seen[cob] = self.sync_count
-            if 0x701 <= cob <= 0x77F:
-                self._on_heartbeat(cob - 0x700, data)
-            elif 0x081 <= cob <= 0x0FF:
-                self._on_emcy(cob - 0x080, data)
+        elif 0x701 <= cob <= 0x77F:
+            self._on_heartbeat(cob - 0x700, data)
+        elif 0x081 <= cob <= 0x0FF:
+            self._on_emcy(cob - 0x080, data)
 
     def _wrong_length(self, cob: int, length: int) -> None:
         """A PDO of another length than its mapping: not processed (CiA 301 has the consumer
@@ -198,8 +193,7 @@ class ControllerMaster:
             lo = 2 * channel
             same = raw[lo : lo + 2] == last[lo : lo + 2]
             self._force_repeats[channel] = self._force_repeats[channel] + 1 if same else 0
-            tripped = self.fault_reason is not None or self.exo.fault is not None
-            if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and not tripped:
+            if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and not self.tripped:
                 n = self._force_repeats[channel] + 1
                 self.trip(f"loadcell: channel {channel + 1} read the same {n} times (open or dead)")
 
@@ -282,8 +276,7 @@ class ControllerMaster:
                 # a normal end trusts the load cells to confirm the slack cable; after a fault
                 # no sensor is trusted (an open load cell reads a slack cable): the safe state
                 # is kept for SAFE_STATE_MAX_S
-                faulted = self.fault_reason is not None or self.exo.fault is not None
-                confirmed = not faulted and self._safe_confirmed()
+                confirmed = not self.tripped and self._safe_confirmed()
                 safe_for = safe_for + 1 if confirmed else 0
                 if safe_for >= SAFE_STATE_SYNCS or after_trip * self.dt >= SAFE_STATE_MAX_S:
                     break
@@ -533,6 +526,11 @@ class ControllerMaster:
         """Safe to call from a signal handler: the next cycle trips with ``reason``, the
         safe-state SYNCs run, and the run ends as after any trip (its log then written)."""
         self._stop_request = reason
+
+    @property
+    def tripped(self) -> bool:
+        """A fault stopped the run: the bus's (``fault_reason``) or a leg's own (a limit)."""
+        return self.fault_reason is not None or self.exo.fault is not None
 
     def trip(self, reason: str) -> None:
         """Both legs to the safe state; the first reason is kept."""
