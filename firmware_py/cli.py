@@ -561,6 +561,8 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
         help="dictionary of the drive emulators (default: the project's EDS; "
         "e.g. ../shared/eds/elmo_gold.dcf)",
     )
+    from hil.faults import FAULTS
+
     p.add_argument(
         "--fault",
         type=_fault,
@@ -568,8 +570,7 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
         default=[],
         metavar="NAME[:ARG][@T]",
         help="inject a fault at T s of simulated time (repeatable; hil/faults.py): "
-        "drive-emcy, drive-heartbeat, bus-off, loadcell-saturate, loadcell-impossible, "
-        "imu-dropout, imu-freeze",
+        + ", ".join(FAULTS),
     )
 
 

@@ -154,12 +154,22 @@ class SupervisorParams:
     # its taut point just as the ankle turns, and the motor cannot reverse in time (swing
     # peaks of 50 N walking, 200 N walking backward, measured); paying out stays at full speed
     slack_retraction_mm_s: float = 150.0
+    # Past the profile's peak, a stride's assistance ends where F_des falls below this
+    assistance_end_force_n: float = 10.0
+    # A shutdown asked for in an assisted stance waits for its end, this long at most
+    shutdown_wait_max_s: float = 1.0
     static_rate_dps: float = 15.0  # foot static when shank and foot rates stay below...
     static_time_s: float = 0.6  # ...for this long
     # The shank angle is the profile's phase only while it advances through stance: a shank
     # this far behind its angle at the stride's foot contact runs backward (walking backward,
     # a stumble's step back), and the rest of the stride is slack
     shank_reversal_deg: float = 10.0
+    # ...and one that turns slower than this for this long has stopped
+    stalled_shank_rate_dps: float = 8.0
+    stalled_shank_time_s: float = 0.05
+    # A foot turning slower than this for this long is flat on the ground (in stance)
+    foot_flat_rate_dps: float = 40.0
+    foot_flat_time_s: float = 0.09
     imu_timeout_s: float = 0.1  # no new IMU sample for this long is a fault
 
 

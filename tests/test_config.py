@@ -74,3 +74,19 @@ def test_bad_files(tmp_path):
     wrong.write_text("[profile]\nassist_fraction = 0.9\n")
     with pytest.raises(ConfigError, match=r"wrong.toml: 'profile.assist_fraction' = 0.9"):
         load_config(wrong)
+
+
+def test_every_parameter_can_be_set_within_its_range():
+    """A parameter without a range would be refused as an unknown key: a lab could not set it,
+    and its default would hold silently."""
+    import dataclasses
+
+    from firmware_py.config import _SECTIONS, RANGES
+
+    for section, cls in _SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            assert f.name in RANGES[section], f"{section}.{f.name} has no range"
+            low, high = RANGES[section][f.name]
+            default = getattr(cls(), f.name)
+            assert low <= default <= high, f"{section}.{f.name} = {default} outside its range"
+            params_from_dict({section: {f.name: default}})

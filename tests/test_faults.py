@@ -90,20 +90,12 @@ def test_degraded_sensors_are_ridden_through(fault):
         assert len(after) >= 2
 
 
-FINDING = "finding (issue 12): the controller assists where the person's gait is not walking"
-
-
-@pytest.mark.parametrize(
-    "fault",
-    [
-        "stumble",
-        pytest.param("stand-still", marks=pytest.mark.xfail(strict=True, reason=FINDING)),
-        pytest.param("walk-backward", marks=pytest.mark.xfail(strict=True, reason=FINDING)),
-    ],
-)
+@pytest.mark.parametrize("fault", ["stumble", "stand-still", "walk-backward"])
 def test_the_cable_stays_slack_when_the_person_does_something_else(fault):
     """``hold slack``: a caught swing foot, a stop, walking backward: in the fault's slack
-    window (``jobs.fault_report.SLACK_WINDOWS``) no cable force above 10 N."""
+    window (``jobs.fault_report.SLACK_WINDOWS``) no cable force above 10 N. A stop is seen
+    in the shank that no longer turns (``LegController.shank_stalled``), walking backward in
+    a foot flat on the ground in what the events call swing (``phases_inverted``)."""
     _, record = simulate_fault(f"{fault}@{ONSET_S}")
     assert record["slack_peak_n"] <= 10.0, record
     assert record["met"]

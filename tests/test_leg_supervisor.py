@@ -2,15 +2,18 @@
 
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 import pytest
 
 from firmware_py.core.exo import ExoController
 from firmware_py.core.leg import DriveFeedback, LegController
+from firmware_py.core.stance import admittance_for_phase_margin
 from firmware_py.core.supervisor import Mode, limit_speed
 from firmware_py.params import ControllerParams, SupervisorParams
-from hil.gait_data import sample_walk
+from hil.gait_data import SampledWalk, sample_walk
+from hil.simple_plant import DEG, SimpleCableParams
 from tests.loop_support import run_loop, stance_rmse_percent
 
 
@@ -122,7 +125,11 @@ def test_lost_imu_is_a_fault(level_walk):
     assert exo.fault is not None and "IMU" in exo.fault.reason
 
 
-def test_shutdown_returns_to_the_initial_position(level_walk):
+def test_shutdown_leaves_the_cable_slack_for_the_widest_ankle(level_walk):
+    """A finished run leaves the drive disabled, free to turn, while the person walks on: it
+    stops at or below its initial position and so far out that the plant's cable (not the
+    controller's model of it) is slack at the most dorsiflexed ankle of the walk."""
+
     def shutdown_at_12s(t, exo, feedback):
         if abs(t - 12.0) < 1e-9:
             exo.request_shutdown()
@@ -130,9 +137,14 @@ def test_shutdown_returns_to_the_initial_position(level_walk):
     exo = ExoController()
     log = run_loop(exo, level_walk, until=16.0, on_step=shutdown_at_12s)
     assert exo.done and exo.fault is None
+    plant = SimpleCableParams()
+    widest = float(np.max(level_walk.shank_angle + level_walk.foot_pitch))
+    taut_at_widest = plant.taut_at_zero_mm - plant.lever_arm_mm * widest * DEG
     for side in ("left", "right"):
         assert _modes(log, side)[-2:] == [Mode.SHUTDOWN, Mode.DONE]
-        assert log.retraction[side][-1] == pytest.approx(0.0, abs=0.6)
+        final = log.retraction[side][-1]
+        assert final <= 0.6 and final < exo.legs[side].release_mm + 0.6
+        assert final < taut_at_widest, (final, taut_at_widest)
         assert log.commands[side][-1].velocity_mm_s == 0.0
 
 
@@ -157,16 +169,30 @@ def _shutdown_when(level_walk, moment) -> tuple[float, float, np.ndarray]:
     return t_request, force, np.asarray(log.force["left"])[t > t_request]
 
 
-def test_shutdown_in_mid_stance_releases_ahead_of_the_ankle(level_walk):
-    """Stopped while it pulls, with the ankle dorsiflexing at over 60 deg/s (the cable's path
-    growing at over 100 mm/s at r = 100 mm), the leg pays out faster than its 60 mm/s return
-    move: the force only falls from there (without it: 13 N at the request, 67 N after)."""
+def test_shutdown_in_an_assisted_stance_waits_for_its_end(level_walk):
+    """Asked to stop while it pulls (30 N and rising), the leg finishes that stride's
+    assistance and only then goes slack: a taut cable cut mid-stance unloads no faster than
+    the cable and the ankle allow (31 N after the request in an `exo run`, measured). From the
+    shutdown's start on, the cable carries no more than a slack one's 10 N within 20 ms."""
+    requested: list[float] = []
 
-    def pulling_into_dorsiflexion(leg, force):
-        return leg.tracker.in_stance and force > 10.0 and leg.df_predictor.rate > 60.0
+    def on_step(t, exo, feedback):
+        leg, force = exo.legs["left"], feedback["left"].force_n
+        pulling = leg.mode is Mode.ASSIST and leg.tracker.in_stance and force > 30.0
+        if not requested and t > 12.0 and pulling:
+            requested.append(t)
+            exo.request_shutdown()
 
-    _, force, after = _shutdown_when(level_walk, pulling_into_dorsiflexion)
-    assert after.max() <= force + 2.0, (force, after.max())
+    exo = ExoController()
+    log = run_loop(exo, level_walk, until=16.0, on_step=on_step)
+    assert requested and exo.fault is None
+    cmds = log.commands["left"]
+    start = next(i for i, c in enumerate(cmds) if c.mode is Mode.SHUTDOWN)
+    assert log.t[start] > requested[0] + 0.05  # the stride's assistance went on
+    assert cmds[start - 1].f_des < SupervisorParams().assistance_end_force_n
+    after = np.asarray(log.force["left"][start:])
+    assert after.max() <= after[0] + 0.5  # what the stride's tail left only falls...
+    assert after[20:].max() < 10.0  # ...and is gone within 20 ms
 
 
 def test_shutdown_in_swing_keeps_the_cable_slack_through_the_next_stance(level_walk):
@@ -220,3 +246,85 @@ def test_position_limits():
     leg.step(0.0, DriveFeedback(0.0, 0.0, 0.0))
     cmd = leg.step(0.001, DriveFeedback(121.0, 0.0, 0.0))
     assert cmd.mode is Mode.FAULT and "position" in leg.fault.reason
+
+
+def _configured_for_the_simple_plant() -> ControllerParams:
+    """B by the phase-margin rule on the simple plant's drive (a 4 ms lag, 40 Hz), as the
+    rig's identification sets it; Table S1's 15.7 is in the paper's drive units, and with it
+    a cable unloads at the slack move's 60 mm/s alone. The simple plant's IMU has no
+    latency."""
+    b = admittance_for_phase_margin(12.5, 1.0 / (2.0 * math.pi * 0.004), 0.0015, 60.0)
+    base = ControllerParams()
+    return dataclasses.replace(
+        base, imu_latency_s=0.0, stance=dataclasses.replace(base.stance, admittance_b=b)
+    )
+
+
+def _walk_then(walk: SampledWalk, t_change: float, backward: bool) -> SampledWalk:
+    """``walk`` up to ``t_change``, then frozen where it is (standing still) or played
+    backward from there (walking backward: the same curves, time reversed)."""
+    dt = walk.time[1] - walk.time[0]
+    i0 = round(t_change / dt)
+    index = np.arange(len(walk.time))
+    after = index > i0
+    source = index.copy()
+    source[after] = np.maximum(2 * i0 - index[after], 0) if backward else i0
+    sign = np.where(after, -1.0 if backward else 0.0, 1.0)
+    return dataclasses.replace(
+        walk,
+        shank_angle=walk.shank_angle[source],
+        shank_rate=sign * walk.shank_rate[source],
+        foot_pitch=walk.foot_pitch[source],
+        foot_rate=sign * walk.foot_rate[source],
+    )
+
+
+def _assisted_mid_stance(walk: SampledWalk, after_s: float) -> float:
+    """The walk's time (not the loop's) of the first mid-stance after ``after_s``."""
+    hs = next(h for h in walk.heel_strikes if h > after_s)
+    fo = next(f for f in walk.foot_offs if f > hs)
+    return hs + 0.5 * (fo - hs)
+
+
+def test_a_person_who_stops_in_mid_stance_is_not_pulled(level_walk):
+    """The left leg stops in the middle of an assisted stance (the shank frozen at its angle
+    there, where Eq. 1 still wants tens of newtons): the shank no longer turning is no phase
+    to assist, and within 0.1 s the cable carries no more than a slack one's 10 N."""
+    stand_s = 2.0
+    t_walk = _assisted_mid_stance(level_walk, 10.0)
+    exo = ExoController(_configured_for_the_simple_plant())
+    log = run_loop(exo, _walk_then(level_walk, t_walk, backward=False), stand_s=stand_s)
+    t = np.asarray(log.t)
+    stop = stand_s + t_walk
+    force = np.asarray(log.force["left"])
+    assert force[(t > stop - 0.05) & (t < stop)].max() > 20.0  # it was pulling
+    assert force[t > stop + 0.1].max() < 10.0
+    assert exo.fault is None
+
+
+def test_walking_backward_is_not_assisted_in_the_air(level_walk):
+    """Played backward, the gait's maximum foot pitch (Data File S2's contact) comes as the
+    foot leaves the ground, and Eq. 1 would pull through the swing. The foot flat on the
+    ground in what the events call swing gives it away: after the first backward stride the
+    cable stays slack. Walking forward never sets it off."""
+    stand_s = 2.0
+    t_walk = _assisted_mid_stance(level_walk, 8.0)
+    forward = ExoController(_configured_for_the_simple_plant())
+    run_loop(forward, level_walk, stand_s=stand_s, until=stand_s + t_walk)
+    assert not any(leg.phases_inverted for leg in forward.legs.values())
+
+    inverted = {"left": [], "right": []}
+
+    def on_step(t, exo, feedback):
+        for side, leg in exo.legs.items():
+            inverted[side].append(leg.phases_inverted)
+
+    exo = ExoController(_configured_for_the_simple_plant())
+    walk = _walk_then(level_walk, t_walk, backward=True)
+    log = run_loop(exo, walk, stand_s=stand_s, until=stand_s + 2.0 * t_walk, on_step=on_step)
+    t = np.asarray(log.t)
+    stride = level_walk.heel_strikes[1] - level_walk.heel_strikes[0]
+    settled = t > stand_s + t_walk + 2.0 * stride
+    for side in ("left", "right"):
+        assert np.asarray(inverted[side])[settled].mean() > 0.9, side
+        assert np.asarray(log.force[side])[settled].max() < 10.0, side

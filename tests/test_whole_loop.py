@@ -18,6 +18,7 @@ import pytest
 from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
 from firmware_py.master.identify import identified_params
 from jobs.engine import simulate
+from jobs.fault_report import SLACK_LIMIT_N
 from jobs.identify import identify_on_rig
 from jobs.options import RunOptions
 
@@ -76,22 +77,45 @@ def test_every_activity_is_assisted_without_a_fault(run):
         assert r > MIN_PEARSON_R[activity], f"{activity} {side}: r {r:.3f}"
 
 
+def test_the_cable_stays_slack_outside_assistance(run):
+    """Outside the assisted stances (the silent strides, every swing, the end of the walk and
+    the shutdown) the rig's cable carries no more than a slack one's 10 N (issue 12), in all
+    four activities: the ankle's fast dorsiflexion after toe-off, which the motor cannot
+    outrun, finds the cable already paid out, and the drive left free at the end sits beyond
+    the taut point of the walk's most dorsiflexed ankle."""
+    activity, result = run
+    walking = result.ctrl["t"] >= RunOptions().stand_s  # pretension is over
+    for side in ("left", "right"):
+        no_force_wanted = walking & (result.ctrl[f"{side}_f_des"] <= 0.0)
+        peak = float(result.truth[f"{side}_force"][no_force_wanted].max())
+        assert peak <= SLACK_LIMIT_N, f"{activity} {side}: {peak:.1f} N"
+
+
 def test_profile_parameters_settle_within_eleven_strides(run):
     activity, result = run
     for side in ("left", "right"):
-        strides = result.exo.legs[side].tracker.strides
+        # the strides after the last assisted stance are the shutdown's: with the cable
+        # released the ankle no longer yields at push-off and its maximum dorsiflexion moves
+        # (physics, not the estimator)
+        assisting = result.ctrl[f"{side}_assisting"] > 0.5
+        last_assist = float(result.ctrl["t"][assisting][-1])
+        strides = [
+            s for s in result.exo.legs[side].tracker.strides if s.t_foot_contact < last_assist
+        ]
         assert len(strides) > SETTLED_BY_STRIDE + 5
         travel = 0.0
         for name in ("mu", "sigma1", "sigma2"):
             values = np.array([getattr(s.profile, name) for s in strides])
-            # the last stride is the shutdown's: with the cable released the ankle no longer
-            # yields at push-off and its maximum dorsiflexion moves (physics, not the estimator)
-            values = values[:-1]
-            steady = float(np.median(values[SETTLED_BY_STRIDE + 1 :]))
+            settled = values[SETTLED_BY_STRIDE + 1 :]
+            steady, spread = float(np.median(settled)), float(np.std(settled))
+            label = f"{activity} {side} {name}: {np.round(values, 2)} (steady {steady:.2f})"
+            # settled: it no longer drifts (its scatter is within the band), and from the
+            # eleventh stride on no estimate leaves the band or three times that scatter,
+            # which the stride-to-stride spread of the gait itself sets (Eq. 3 follows each
+            # stride's maximum dorsiflexion with gain 0.3; the walks' spread 1-1.5 deg of it)
+            assert spread <= settled_band(steady), label
             from_eleventh = np.abs(values[SETTLED_BY_STRIDE - 1 :] - steady)
-            assert from_eleventh.max() <= settled_band(steady), (
-                f"{activity} {side} {name}: {np.round(values, 2)} (steady {steady:.2f})"
-            )
+            assert from_eleventh.max() <= max(settled_band(steady), 3.0 * spread), label
             travel = max(travel, abs(values[0] - steady))
         assert travel > 2.0, "the profile never left Table S1's initial values"
 

@@ -24,6 +24,7 @@ from firmware_py.core.profile import desired_force_and_rate
 from firmware_py.core.stance import StanceForceController
 from firmware_py.core.supervisor import (
     ENABLED_MODES,
+    RELEASE_MARGIN_MM,
     Fault,
     Mode,
     check_limits,
@@ -83,7 +84,8 @@ class LegController:
         self.name = name
         self.tracker = GaitTracker(params.profile, params.events)
         self.stance = StanceForceController(params.stance)
-        self.swing = SwingController(params.swing, params.stance.k_all)
+        stance = params.stance
+        self.swing = SwingController(params.swing, stance.k_all, admittance_b=stance.admittance_b)
         self.tendon = TendonModel(params.stance.k_all, params.subject.lever_arm_mm)
         imu_period = 1.0 / params.imu_rate_hz
         lead, gain = params.imu_latency_s, params.imu_angle_correction
@@ -93,16 +95,25 @@ class LegController:
         self.fault: Fault | None = None
         self.home_mm: float | None = None  # retraction at power-up: the initial position
         self.release_mm = 0.0
+        self.pretensioned = False  # the baseline found, release_mm set
+        self.max_dorsiflexion = -90.0  # deg, the most the ankle has shown since power-up
         self.silent_contacts = 0
         self.assisted_contacts = 0
         self._mode_since = 0.0
         self._pretension_start = 0.0
         self._static_since: float | None = None
+        self._shank_still_since: float | None = None
+        self._foot_flat_since: float | None = None
+        self.phases_inverted = False  # the foot is on the ground in the events' swing
+        self._flat_in_swing = False  # ...in the swing in progress
+        self._walking = False  # a foot contact seen: no longer the standing start
         self._await_contact = False
         self._contact_shank: float | None = None  # the shank angle at this stride's contact
         self._migration_pending = False
         self._migration_samples: list[float] = []
         self._last_t: float | None = None
+        self._last_f_des = 0.0
+        self._shutdown_requested_at: float | None = None
 
     # -- IMU rate ------------------------------------------------------------------------------
     def on_imu(self, kin: LegKinematics) -> GaitEvent | None:
@@ -110,6 +121,8 @@ class LegController:
         self.shank_predictor.measure(kin.t, kin.shank_angle, kin.shank_rate)
         self.df_predictor.measure(kin.t, kin.dorsiflexion, kin.dorsiflexion_rate)
         self._update_static(kin)
+        self._check_phases(kin)
+        self.max_dorsiflexion = max(self.max_dorsiflexion, kin.dorsiflexion)
         if event is not None:
             if event.kind is EventKind.FOOT_CONTACT:
                 self._contact_shank = kin.shank_angle
@@ -132,9 +145,50 @@ class LegController:
                 self._static_since = kin.t
         else:
             self._static_since = None
+        if abs(kin.shank_rate) < self._sup.stalled_shank_rate_dps:
+            if self._shank_still_since is None:
+                self._shank_still_since = kin.t
+        else:
+            self._shank_still_since = None
+
+    def _check_phases(self, kin: LegKinematics) -> None:
+        """Whether the events' stance and swing are the foot's own (``phases_inverted``).
+
+        A foot flat on the ground turns slower than ``foot_flat_rate_dps`` for long stretches
+        of every walking stance; a swinging foot never does for more than a moment. In the
+        mean curves of ``../shared/gait`` (40 deg/s): every walking stance has a stretch of
+        at least 130 ms (1.3 m/s), no swing one of more than 45 ms (0.7 m/s). A foot that
+        stays flat for ``foot_flat_time_s`` in what the events call swing is on the ground:
+        the person walks backward, the maximum foot pitch of Data File S2's contact comes as
+        the foot leaves the ground, and Eq. 1 would pull in the air. Assistance waits until
+        a whole swing has passed without it (running's stance, flat for 63 ms at most, could
+        not prove the opposite). Before the first contact the person stands: not counted."""
+        sup = self._sup
+        if abs(kin.foot_rate) >= sup.foot_flat_rate_dps or not self._walking:
+            self._foot_flat_since = None
+            return
+        if self._foot_flat_since is None:
+            self._foot_flat_since = kin.t
+        if kin.t - self._foot_flat_since >= sup.foot_flat_time_s and not self.tracker.in_stance:
+            self._flat_in_swing = True
+            self.phases_inverted = True
+
+    @property
+    def shank_stalled(self) -> bool:
+        """Eq. 1's phase has stopped: the shank has not turned for ``stalled_shank_time_s``.
+        In walking it never stops within a stance (at least 16 deg/s in the slowest mean
+        curve of ``../shared/gait``, 0.7 m/s); a person who stops in mid-stride does, and
+        the desired force frozen at that shank angle (10 N at 0 deg) is not assistance."""
+        s = self._shank_still_since
+        latest = self.tracker.latest
+        return (
+            s is not None and latest is not None and latest.t - s >= self._sup.stalled_shank_time_s
+        )
 
     def _on_event(self, event: GaitEvent) -> None:
         if event.kind is EventKind.FOOT_CONTACT:
+            self.phases_inverted = self._flat_in_swing  # the swing that ended decides
+            self._walking = True
             if self.mode is Mode.SILENT:
                 self.silent_contacts += 1
             elif self.mode is Mode.ASSIST:
@@ -145,6 +199,7 @@ class LegController:
                 self._migration_pending = True
                 self._migration_samples.clear()
         else:
+            self._flat_in_swing = False
             if self.mode is Mode.SILENT and self.silent_contacts >= self._sup.silent_strides:
                 self._enter_assist()
             if self.mode is Mode.ASSIST:
@@ -173,10 +228,18 @@ class LegController:
         if problem:
             self.trip(problem, t)
             return LegCommand(0.0, False, self.mode, self.tracker.in_stance)
+        if self._shutdown_requested_at is not None and self._may_shut_down(t, theta):
+            self._set_mode(Mode.SHUTDOWN, t)
+            self._shutdown_requested_at = None
         cmd = self._mode_step(t, dt, fb, theta)
+        self._last_f_des = cmd.f_des
         velocity = cmd.velocity_mm_s
-        if self.mode is Mode.ASSIST and cmd.f_des <= 0.0:
-            velocity = min(velocity, self._sup.slack_retraction_mm_s)  # wind in slowly
+        if self.mode is Mode.ASSIST:
+            shank_still = abs(self.shank_predictor.gyro_rate) < self._sup.stalled_shank_rate_dps
+            if cmd.in_stance and shank_still:
+                velocity = min(velocity, 0.0)  # the phase stands still: no more force
+            elif self._no_force_wanted(cmd.f_des, theta):
+                velocity = min(velocity, self._sup.slack_retraction_mm_s)  # wind in slowly
         speed = limit_speed(self._sup, self.home_mm, fb.retraction_mm, velocity)
         return LegCommand(
             speed,
@@ -188,6 +251,15 @@ class LegController:
             cmd.v_ff,
         )
 
+    def _no_force_wanted(self, f_des: float, theta: float, past_peak_only: bool = False) -> bool:
+        """Swing, or a stance outside the profile: before it (unless ``past_peak_only``), or
+        past its peak where F_des has fallen below the assistance's end (the Gaussian's tail
+        never reaches 0)."""
+        past_peak = theta > self.tracker.in_force.mu
+        if f_des <= 0.0 and (past_peak or not past_peak_only):
+            return True
+        return past_peak and f_des < self._sup.assistance_end_force_n
+
     def trip(self, reason: str, t: float, source: str | None = None) -> None:
         """Go to the safe state (zero speed, drive disabled) and remember why."""
         if self.mode is Mode.FAULT:
@@ -196,8 +268,28 @@ class LegController:
         self._set_mode(Mode.FAULT, t)
 
     def request_shutdown(self) -> None:
-        if self.mode not in (Mode.FAULT, Mode.DONE, Mode.SHUTDOWN):
-            self._set_mode(Mode.SHUTDOWN, self._last_t or 0.0)
+        """End the run: at the next control period, or, in an assisted stance, once its
+        assistance is over (``_may_shut_down``)."""
+        if self.mode in (Mode.FAULT, Mode.DONE, Mode.SHUTDOWN):
+            return
+        if self._shutdown_requested_at is None:
+            self._shutdown_requested_at = self._last_t or 0.0
+
+    def _may_shut_down(self, t: float, theta: float) -> bool:
+        """Not in the middle of a stride's assistance: the cable is taut there, and stopping
+        unloads it no faster than the cable and the ankle allow (up to 31 N after the request,
+        measured when the shutdown did not wait). A stance ends within a second, and the
+        wait never lasts longer."""
+        assisting = (
+            self.mode is Mode.ASSIST
+            and self.tracker.in_stance
+            and not self._await_contact
+            and not self.foot_static
+            and not self._no_force_wanted(self._last_f_des, theta, past_peak_only=True)
+        )
+        requested = self._shutdown_requested_at
+        assert requested is not None
+        return not assisting or t - requested >= self._sup.shutdown_wait_max_s
 
     def _imu_problem(self, t: float) -> str | None:
         if self.mode not in (Mode.SILENT, Mode.ASSIST):
@@ -225,29 +317,46 @@ class LegController:
                 self.trip("release did not reach the slack position in time", t)
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
         if self.mode is Mode.SHUTDOWN:
-            assert self.home_mm is not None
-            # home, or slacker: where the ankle has taken the taut point past home, the move
+            target = self.shutdown_position_mm
+            # there, or slacker: where the ankle has taken the taut point past it, the move
             # keeps the margin (slack_move) and the drive may be disabled there
-            if x - self.home_mm <= sup.position_tolerance_mm:
+            if x - target <= sup.position_tolerance_mm:
                 self._set_mode(Mode.DONE, t)
                 return LegCommand(0.0, False, self.mode, stance)
             if t - self._mode_since > sup.move_timeout_s:
-                self.trip("shutdown did not reach the initial position in time", t)
-            return LegCommand(self._slack_move(self.home_mm, fb), True, self.mode, stance)
+                self.trip("shutdown did not reach the slack position in time", t)
+            return LegCommand(self._slack_move(target, fb), True, self.mode, stance)
         if self.mode is Mode.SILENT or self.foot_static:
             # Fully slack while silent or while the foot is static; resume at the next contact.
             self._await_contact = self.mode is Mode.ASSIST
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
-        if stance and self._shank_reversed(theta):
-            self._await_contact = True  # this stride's phase ran backward: slack to its end
-        if self._await_contact:
+        if stance and (self._shank_reversed(theta) or self.shank_stalled):
+            self._await_contact = True  # this stride's phase ran backward or stopped: slack
+        if self._await_contact or self.phases_inverted:
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
         if stance:
             return self._stance_step(dt, fb, theta)
         taut = self.tendon.taut_position(self.df_predictor.angle)
-        taut_rate = -self.tendon.lever_arm_mm * self.df_predictor.rate * DEG
+        # the taut point's motion from the gyroscopes alone: with the angle correction it
+        # carried ~25 deg/s of angle-sample noise, which Eq. 9 passes on (1 + Kd)-fold
+        taut_rate = -self.tendon.lever_arm_mm * self.df_predictor.gyro_rate * DEG
         v = self.swing.step(dt, x, fb.retraction_rate_mm_s, fb.force_n, taut, taut_rate)
         return LegCommand(v, True, self.mode, False)
+
+    @property
+    def shutdown_position_mm(self) -> float:
+        """Where a shutdown leaves the disabled drive: the initial position, or slacker: the
+        released one, and a margin beyond the taut point of the most dorsiflexed ankle seen
+        (Eq. 6). The drive is free once disabled and the ankle goes on: at the initial
+        position running's stance pulled the cable to 53 N against the gear train, at the
+        released one (slack for 28 deg) still to 12 N (measured)."""
+        home = self.home_mm
+        assert home is not None
+        if not self.pretensioned:
+            return home
+        widest = self.tendon.taut_position(self.max_dorsiflexion) - RELEASE_MARGIN_MM
+        lowest = home + self._sup.min_position_mm + self._sup.position_tolerance_mm
+        return max(lowest, min(home, self.release_mm, widest))
 
     def _shank_reversed(self, theta: float) -> bool:
         """Eq. 1's phase, the shank angle, has gone back past its value at foot contact."""
@@ -258,7 +367,9 @@ class LegController:
         """A move to ``target`` that keeps ahead of the ankle (``supervisor.slack_move``)."""
         taut = self.tendon.taut_position(self.df_predictor.angle)
         taut_rate = -self.tendon.lever_arm_mm * self.df_predictor.rate * DEG
-        return slack_move(self._sup, target, fb.retraction_mm, taut, taut_rate, fb.force_n)
+        return slack_move(
+            self._sup, target, fb.retraction_mm, taut, taut_rate, fb.force_n, self.swing.force_gain
+        )
 
     def _pretension(self, t: float, fb: DriveFeedback) -> LegCommand:
         """Wind in slowly while the user stands still; the first sample at the pretension force
@@ -273,6 +384,7 @@ class LegController:
             )
             self.tendon = TendonModel(self.tendon.k_all, self.tendon.lever_arm_mm, x0, 0.0)
             self.release_mm = x0 - sup.release_slack_mm
+            self.pretensioned = True
             self._set_mode(Mode.RELEASE, t)
             return LegCommand(0.0, True, self.mode, self.tracker.in_stance)
         assert self.home_mm is not None

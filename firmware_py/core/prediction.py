@@ -35,6 +35,9 @@ class AnglePredictor:
         self.correction_gain = correction_gain
         self.angle = 0.0  # integrated prediction, deg
         self.rate = 0.0  # rate applied in the last control period, deg/s
+        # the same without the correction: the gyroscopes' own rate, free of the angle samples'
+        # noise that the correction carries (angle noise / sample period, times the gain)
+        self.gyro_rate = 0.0
         self.measured_rate = 0.0
         self._t = 0.0
         self._started = False
@@ -75,6 +78,7 @@ class AnglePredictor:
             # runs four times a millisecond
             t_s, _, rate, accel = self._sample
             h = min(t, t_s + self.lead_s + self._two_periods) - t_s
-            self.rate = rate + accel * h + self._correction
+            self.gyro_rate = rate + accel * h
+            self.rate = self.gyro_rate + self._correction
             self.angle += self.rate * dt
         return self.angle

@@ -47,6 +47,9 @@ RELEASED_FORCE_N = 5.0
 #: the slack the moves that release the cable keep from the tendon model's taut point (Eq. 6):
 #: a few degrees of ankle (the IMUs' prediction error) at r = 100 mm
 RELEASE_MARGIN_MM = 5.0
+#: how far ahead a slack move looks at the ankle's motion, s (about the motor's time to reach
+#: full speed against its reflected mass)
+SLACK_LOOKAHEAD_S = 0.02
 
 
 def slack_move(
@@ -56,17 +59,24 @@ def slack_move(
     taut_mm: float,
     taut_rate: float,
     force: float,
+    unload_gain: float = 0.0,
 ) -> float:
     """A move to ``target`` (release, shutdown) that keeps the cable slack whatever the leg
     does: never closer than ``RELEASE_MARGIN_MM`` to where Eq. 6 puts the taut cable now, and,
     while the cable is within that margin or still pulls, paying out at least as fast as the
     ankle's motion takes the taut point away (``-r dtheta_DF/dt``; the ankle dorsiflexes at up
-    to 300 deg/s, 500 mm/s of cable, against the move's 60 mm/s). A slack cable far from taut
-    is left to the proportional move (no drift)."""
-    limit = taut_mm - RELEASE_MARGIN_MM
+    to 300 deg/s, 500 mm/s of cable, against the move's 60 mm/s). A cable that still pulls is
+    also paid out at ``unload_gain`` (mm/s per N above the released force: the stance loop's
+    1/B, Eq. 10), since a still ankle moves no taut point and the 60 mm/s alone took 25 ms to
+    unload 19 N. A slack cable far from taut is left to the proportional move (no drift)."""
+    # the taut point where the ankle will have taken it within the look-ahead: in running
+    # it moves 5 mm in 7 ms, faster than the motor reverses
+    limit = taut_mm + min(0.0, taut_rate) * SLACK_LOOKAHEAD_S - RELEASE_MARGIN_MM
     move = position_move(params, min(target, limit), retraction)
     if retraction > limit or force > RELEASED_FORCE_N:
         move += min(0.0, taut_rate)
+    if force > RELEASED_FORCE_N:
+        move -= unload_gain * (force - RELEASED_FORCE_N)
     return move
 
 

@@ -13,6 +13,13 @@ and the drive, in velocity mode, follows it by PI control with damping injection
     V_swing = Kp e + Ki integral(e dt, from the cycle start) - Kd dx/dt,  e = x_swing - x   (Eq. 9)
 
 The integral is reset at the start of every swing (t0 of Eq. 9 is the cycle's start).
+
+Eq. 8 acts once a stride, on the last swing's peak; within a swing nothing answers a cable
+that goes taut (a longer step, a foot dorsiflexed earlier than the last), and at K_all = 12.5
+N/mm one millimetre of the ankle's stride-to-stride spread is 12 N. So a force above the target
+is also fed back as it happens, through the stance loop's own admittance (Eq. 10 with F_des at
+the target: ``-(F - 3) / B``, the gain whose phase margin the identification set), and only
+above the target, so that a slack cable is left to Eq. 9.
 """
 
 from __future__ import annotations
@@ -23,9 +30,16 @@ from firmware_py.params import SwingParams
 class SwingController:
     """Eqs. 8-9 for one leg."""
 
-    def __init__(self, params: SwingParams, k_all: float, set_point_mm: float = 0.0) -> None:
+    def __init__(
+        self,
+        params: SwingParams,
+        k_all: float,
+        set_point_mm: float = 0.0,
+        admittance_b: float = float("inf"),
+    ) -> None:
         self.params = params
         self.k_all = k_all
+        self.force_gain = 1.0 / admittance_b  # mm/s per N above the target (Eq. 10's 1/B)
         self.set_point_mm = set_point_mm  # x_swing[n]
         self.max_force_n = 0.0  # F_swing,max of the swing in progress
         self._integral = 0.0  # mm s
@@ -65,9 +79,11 @@ class SwingController:
         self.max_force_n = max(self.max_force_n, force)
         error = taut_mm + self.set_point_mm - retraction
         self._integral += error * dt
+        excess = force - p.target_max_force
         return (
             taut_rate_mm_s
             + p.kp * error
             + p.ki * self._integral
             - p.kd * (retraction_rate - taut_rate_mm_s)
+            - (self.force_gain * excess if excess > 0.0 else 0.0)
         )
