@@ -331,6 +331,9 @@ def cmd_controller(args: argparse.Namespace) -> int:
     if result.fault:
         print(f"controller stopped on a fault: {result.fault}", file=sys.stderr)
         return 1
+    if result.unwritten:
+        print("controller: its log could not be written where asked (above)", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -101,6 +101,7 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "static_rate_dps": (0.0, 500.0),
         "static_time_s": (0.01, 60.0),
         "imu_timeout_s": (0.01, 10.0),
+        "fault_release_max_s": (0.0, 1.0),
         "slack_retraction_mm_s": (0.0, 5000.0),
         "assistance_end_force_n": (0.0, 200.0),
         "shutdown_wait_max_s": (0.0, 10.0),

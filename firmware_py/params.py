@@ -171,6 +171,9 @@ class SupervisorParams:
     foot_flat_rate_dps: float = 40.0
     foot_flat_time_s: float = 0.09
     imu_timeout_s: float = 0.1  # no new IMU sample for this long is a fault
+    # after a fault, a drive still trusted pays the cable out at full speed for this long at
+    # most before it is disabled (LegController.trip)
+    fault_release_max_s: float = 0.05
 
 
 @dataclass(frozen=True, slots=True)

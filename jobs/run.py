@@ -200,9 +200,11 @@ def _run_in_process(opts: RunOptions, rig: Rig, duration: float) -> None:
         log_path=opts.out_dir / "bus.log",
         log=print,
     )
-    if run.master is not None:
-        write_outputs(opts.out_dir, run.master, run.result)
     write_truth(opts.out_dir, run.nodes)
+    if run.master is not None:
+        unwritten = write_outputs(opts.out_dir, run.master, run.result)
+        if unwritten:
+            raise RunError("the controller's log could not be written: " + "; ".join(unwritten))
 
 
 def _run_on_socketcan(opts: RunOptions, spec: str, duration: float) -> None:

@@ -7,15 +7,19 @@ drives to the safe state first, then its own log written."""
 from __future__ import annotations
 
 import json
+import pathlib
 import re
+import shutil
 import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
+import pytest
 
 from firmware_py.canbus import plan
+from firmware_py.params import SupervisorParams
 
 CANDUMP_LINE = re.compile(r"^\(\d+\.\d{6}\) can0 [0-9A-F]{3}#([0-9A-F]{2})* R$")
 CONSUMER_S = plan.heartbeat_consumer_ms(plan.CONTROLLER) / 1000.0
@@ -70,8 +74,9 @@ def test_drives_stop_on_their_own_when_the_controller_is_killed(tmp_path):
 
 
 def test_sigterm_stops_the_drives_first_and_the_log_is_written(tmp_path):
-    """SIGTERM (or SIGINT) to the controller: a trip at the next cycle, the safe-state SYNCs,
-    NMT Stopped, and its own log written as at any end."""
+    """SIGTERM (or SIGINT) to the controller: a trip at the next cycle, the safe-state SYNCs
+    (a pulling cable paid out first, 50 ms at most, then the drives disabled), NMT Stopped,
+    and its own log written as at any end."""
     out = tmp_path / "controller"
     # a fault's status: it did not finish its run
     assert _signal_mid_run(tmp_path, signal.SIGTERM, ("--out", str(out))) == 1
@@ -82,7 +87,8 @@ def test_sigterm_stops_the_drives_first_and_the_log_is_written(tmp_path):
     stopped_at = ctrl_log["t"][np.argmax(ctrl_log["left_fault"])]
     assert stopped_at > 6.0
     t = truth["t"]
-    after = t > stopped_at + 0.005  # the disable applies at the next SYNCs
+    release_s = SupervisorParams().fault_release_max_s
+    after = t > stopped_at + release_s + 0.005  # the disable applies at the next SYNCs
     for side in ("left", "right"):
         assert np.all(truth[f"{side}_powered"][after] < 0.5)
     assert t[-1] - stopped_at <= 0.5  # the controller ended within 0.5 s of the stop
@@ -118,3 +124,33 @@ def test_an_exception_in_the_loop_disables_the_drives_and_keeps_the_record():
     last = truth["t"] > truth["t"][-1] - 0.0005
     for side in ("left", "right"):
         assert np.all(truth[f"{side}_powered"][last] < 0.5)
+
+
+def test_a_full_disk_loses_no_record(tmp_path):
+    """The record is written after the drives are safe; a file the disk refuses (a
+    ``/dev/full`` behind its name: every write fails with ENOSPC) is reported by name and
+    error and written whole elsewhere, the partial one removed, the others where asked."""
+    from firmware_py.master.app import write_outputs
+    from jobs.engine import run_engine
+    from jobs.options import RunOptions, controller_params
+    from jobs.run import make_rig
+
+    full = pathlib.Path("/dev/full")
+    if not full.exists():
+        pytest.skip("no /dev/full on this system to stand for a full disk")
+    opts = RunOptions(gait_cycles=0, stand_s=1.0)
+    rig = make_rig(opts)
+    run = run_engine(rig, controller_params(opts), rig.end_s)
+    assert run.master is not None
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "controller.npz").symlink_to(full)
+    problems = write_outputs(out, run.master, run.result)
+    assert len(problems) == 1 and "controller.npz" in problems[0], problems
+    assert "No space left on device" in problems[0]
+    moved = pathlib.Path(problems[0].split("written to ")[1].split(" instead")[0])
+    assert moved.exists() and not (out / "controller.npz").exists()
+    kept = np.load(moved)
+    assert np.array_equal(kept["t"], run.master.trace.arrays()["t"])
+    assert (out / "strides.json").exists() and (out / "controller.json").exists()
+    shutil.rmtree(moved.parent)

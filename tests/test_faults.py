@@ -63,9 +63,12 @@ def test_every_fault_ends_safe_in_time(fault, detection_s, within_budget):
     assert record["detected_at"] is not None, record
     assert record["detected_at"] - record["effect_at"] <= detection_s + 1e-9, record
     # the drives off at the next SYNC, or by their own consumers where the bus cannot carry
-    # the master's command (a silent or flooded bus)
+    # the master's command (a silent or flooded bus), or, where a trusted drive's cable
+    # pulled, once it is paid out (LegController.trip: fault_release_max_s at most)
     consumer_s = plan.heartbeat_consumer_ms(plan.CONTROLLER) / 1000.0
-    assert record["drives_off_at"] - record["detected_at"] <= consumer_s + 0.002, record
+    release_s = controller_params(RunOptions()).supervisor.fault_release_max_s
+    off_within = max(consumer_s, release_s) + 0.002
+    assert record["drives_off_at"] - record["detected_at"] <= off_within, record
     assert record["safe_at"] is not None, record
     # drives unpowered and cables under 5 N: a free gearmotor still drags while the ankle
     # dorsiflexes, so within the rest of a stance after the detection

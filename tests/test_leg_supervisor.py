@@ -328,3 +328,45 @@ def test_walking_backward_is_not_assisted_in_the_air(level_walk):
     for side in ("left", "right"):
         assert np.asarray(inverted[side])[settled].mean() > 0.9, side
         assert np.asarray(log.force[side])[settled].max() < 10.0, side
+
+
+def _trip_while_pulling(level_walk, release: bool):
+    """Walk until the left cable pulls 80 N in an assisted stance, trip both legs there as
+    the master does on a bus fault, and run on: (time of the trip, the loop's log)."""
+    tripped: list[float] = []
+
+    def on_step(t, exo, feedback):
+        leg = exo.legs["left"]
+        pulling = leg.mode is Mode.ASSIST and feedback["left"].force_n > 80.0
+        if not tripped and t > 12.0 and pulling:
+            tripped.append(t)
+            exo.trip("an IMU went silent", t, "bus", frozen=() if release else ("left",))
+
+    exo = ExoController(_configured_for_the_simple_plant())
+    log = run_loop(exo, level_walk, until=16.0, on_step=on_step)
+    assert tripped and exo.legs["left"].mode is Mode.FAULT
+    return tripped[0], log
+
+
+def test_a_fault_releases_the_cable_before_the_drive_is_disabled(level_walk):
+    """Data File S2 line 24, "zero the motor speed after the actuation cable being released":
+    a trusted drive tripped while its cable pulls 80 N pays the cable out at full speed, and
+    is disabled with the cable slack (under 5 N) within 40 ms (the simple plant's drive
+    reaches 500 mm/s in ~10 ms; 80 N are 6.4 mm of stretch, plus the 5 mm margin). A drive
+    that is itself the fault is disabled at once, whatever its cable carries."""
+    t_trip, log = _trip_while_pulling(level_walk, release=True)
+    t = np.asarray(log.t)
+    force = np.asarray(log.force["left"])
+    enabled = np.array([c.enable for c in log.commands["left"]])
+    after = t >= t_trip
+    off = t[after & ~enabled][0]
+    assert off - t_trip <= 0.040
+    assert force[t >= off].max() < 5.0
+    # the slack right leg had nothing to release: disabled in the trip's period
+    right_enabled = np.array([c.enable for c in log.commands["right"]])
+    assert not right_enabled[after].any()
+
+    t_trip, log = _trip_while_pulling(level_walk, release=False)
+    t = np.asarray(log.t)
+    enabled = np.array([c.enable for c in log.commands["left"]])
+    assert not enabled[t >= t_trip].any()

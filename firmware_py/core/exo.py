@@ -45,9 +45,11 @@ class ExoController:
         faults = [leg.fault for leg in self.legs.values() if leg.fault is not None]
         return min(faults, key=lambda f: f.t) if faults else None
 
-    def trip(self, reason: str, t: float, source: str) -> None:
-        for leg in self.legs.values():
-            leg.trip(reason, t, source)
+    def trip(self, reason: str, t: float, source: str, frozen: tuple[str, ...] = ()) -> None:
+        """Both legs to the safe state; the drives of ``frozen`` sides (a drive that is
+        itself the fault) are disabled at once, the others release their cable first."""
+        for side, leg in self.legs.items():
+            leg.trip(reason, t, source, release=side not in frozen)
 
     def request_shutdown(self) -> None:
         for leg in self.legs.values():

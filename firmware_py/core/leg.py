@@ -28,6 +28,7 @@ from firmware_py.core.supervisor import (
     Fault,
     Mode,
     check_limits,
+    fault_release_target,
     limit_speed,
     slack_move,
 )
@@ -113,6 +114,8 @@ class LegController:
         self._migration_samples: list[float] = []
         self._last_t: float | None = None
         self._last_f_des = 0.0
+        self._last_fb: DriveFeedback | None = None
+        self._release_to: float | None = None  # a fault's release: the retraction to reach
         self._shutdown_requested_at: float | None = None
 
     # -- IMU rate ------------------------------------------------------------------------------
@@ -221,13 +224,16 @@ class LegController:
             self.home_mm = fb.retraction_mm
             self._pretension_start = t
             self._mode_since = t
-        if self.mode in (Mode.FAULT, Mode.DONE):
+        self._last_fb = fb
+        if self.mode is Mode.FAULT:
+            return self._fault_step(t, fb)
+        if self.mode is Mode.DONE:
             return LegCommand(0.0, False, self.mode, self.tracker.in_stance)
         problem = check_limits(self._sup, self.home_mm, fb.retraction_mm, fb.force_n)
         problem = problem or self._imu_problem(t)
         if problem:
             self.trip(problem, t)
-            return LegCommand(0.0, False, self.mode, self.tracker.in_stance)
+            return self._fault_step(t, fb)
         if self._shutdown_requested_at is not None and self._may_shut_down(t, theta):
             self._set_mode(Mode.SHUTDOWN, t)
             self._shutdown_requested_at = None
@@ -260,12 +266,41 @@ class LegController:
             return True
         return past_peak and f_des < self._sup.assistance_end_force_n
 
-    def trip(self, reason: str, t: float, source: str | None = None) -> None:
-        """Go to the safe state (zero speed, drive disabled) and remember why."""
+    def trip(self, reason: str, t: float, source: str | None = None, release: bool = True) -> None:
+        """Go to the safe state and remember why: the cable released, then the drive disabled.
+
+        "Zero the motor speed after the actuation cable being released" (Data File S2, thread
+        3 line 24): where the drive can still be trusted to move (``release``; not when the
+        drive itself is the fault), it first pays the cable out at full speed by the stretch
+        the largest plausible force puts in it (``supervisor.fault_release_target``), for
+        ``fault_release_max_s`` at most, and is disabled there. A disabled gearmotor would only
+        yield to the cable: 65-146 ms from 100 N to 5 N on the rig, against ~25 ms paid out."""
         if self.mode is Mode.FAULT:
+            if not release:
+                self._release_to = None  # a later fault that forbids motion ends the release
             return
+        enabled = self.mode in ENABLED_MODES
         self.fault = Fault(source or f"{self.name} leg", reason, t)
         self._set_mode(Mode.FAULT, t)
+        fb = self._last_fb
+        if not (release and enabled and fb is not None):
+            return
+        model = self.tendon.predicted_force(fb.retraction_mm, self.df_predictor.angle)
+        self._release_to = fault_release_target(
+            self._sup, fb.retraction_mm, (fb.force_n, self._last_f_des, model), self.tendon.k_all
+        )
+
+    def _fault_step(self, t: float, fb: DriveFeedback) -> LegCommand:
+        """The safe state: the cable's release while it lasts, then the drive disabled."""
+        target, sup = self._release_to, self._sup
+        stance = self.tracker.in_stance
+        releasing = target is not None and fb.retraction_mm > target
+        if releasing and t - self._mode_since < sup.fault_release_max_s:
+            assert self.home_mm is not None
+            v = limit_speed(sup, self.home_mm, fb.retraction_mm, -sup.max_speed_mm_s)
+            return LegCommand(v, True, self.mode, stance)
+        self._release_to = None
+        return LegCommand(0.0, False, self.mode, stance)
 
     def request_shutdown(self) -> None:
         """End the run: at the next control period, or, in an assisted stance, once its

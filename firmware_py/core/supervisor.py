@@ -80,6 +80,25 @@ def slack_move(
     return move
 
 
+def fault_release_target(
+    params: SupervisorParams, retraction: float, forces: tuple[float, ...], k_all: float
+) -> float | None:
+    """Where a fault's release stops paying out: the stretch of the largest plausible force
+    (Eq. 6's ``F / K_all``) and the release margin below the retraction at the trip; None
+    where no candidate says the cable pulls (a slack cable needs no release: the drive is
+    disabled at once).
+
+    ``forces`` are the candidates: the load cell's, the desired one, the tendon model's. A
+    reading outside ``[0, force_limit_n]`` is taken for a failed sensor and left out (a
+    saturated channel would send the cable all the way out), and none counts above the limit.
+    """
+    plausible = [f for f in forces if 0.0 <= f <= params.force_limit_n]
+    largest = max(plausible, default=0.0)
+    if largest < RELEASED_FORCE_N:
+        return None
+    return retraction - largest / k_all - RELEASE_MARGIN_MM
+
+
 def check_limits(
     params: SupervisorParams, home: float, retraction: float, force: float
 ) -> str | None:

@@ -15,6 +15,7 @@ import contextlib
 import dataclasses
 import json
 import signal
+import tempfile
 import threading
 import traceback
 from collections.abc import Callable, Iterator
@@ -40,6 +41,8 @@ class ControllerResult:
     timing: dict
     boot: list[dict]
     loop_wall_s: float = 0.0  # wall-clock time of the SYNC loop alone
+    #: the record's files that could not be written where asked (``write_outputs``)
+    unwritten: list[str] = dataclasses.field(default_factory=list)
 
 
 def boot_network(bus: can.BusABC, log: Callable[[str], None], realtime: bool = False) -> list[dict]:
@@ -123,24 +126,52 @@ def run_controller(
     try:
         master, result = control_session(bus, params, duration_s, realtime, scaling, log)
         if out_dir is not None and master is not None:
-            write_outputs(out_dir, master, result)
+            result.unwritten = write_outputs(out_dir, master, result)
+            for line in result.unwritten:
+                log(f"controller log: {line}")
         return result
     finally:
         close_bus(bus)
 
 
-def write_outputs(out_dir: Path, master: ControllerMaster, result: ControllerResult) -> None:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    # uncompressed: compression halves the file (5 to 2.5 MB for 30 cycles) and took a
-    # quarter of a second of every run
-    np.savez(out_dir / "controller.npz", **master.trace.arrays())
+def write_outputs(out_dir: Path, master: ControllerMaster, result: ControllerResult) -> list[str]:
+    """The session's record into ``out_dir``, after the drives are safe. A file that cannot
+    be written there (a full disk, a read-only folder) is written to a fresh folder under the
+    system's temporary directory instead; the partial file is removed. Returns one line per
+    such file, naming it, the error and where it went: nothing is dropped silently."""
     strides = {
         side: [stride_json(s) for s in master.exo.legs[side].tracker.strides] for side in SIDES
     }
-    (out_dir / "strides.json").write_text(json.dumps(strides, indent=1) + "\n")
-    (out_dir / "controller.json").write_text(
-        json.dumps(dataclasses.asdict(result), indent=1) + "\n"
-    )
+    arrays = master.trace.arrays()
+    writers: dict[str, Callable[[Path], object]] = {
+        # uncompressed: compression halves the file (5 to 2.5 MB for 30 cycles) and took a
+        # quarter of a second of every run
+        "controller.npz": lambda path: np.savez(path, **arrays),
+        "strides.json": lambda path: path.write_text(json.dumps(strides, indent=1) + "\n"),
+        "controller.json": lambda path: path.write_text(
+            json.dumps(dataclasses.asdict(result), indent=1) + "\n"
+        ),
+    }
+    problems: list[str] = []
+    fallback: Path | None = None
+    for name, write in writers.items():
+        path = out_dir / name
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            write(path)
+            continue
+        except OSError as exc:
+            error = exc.strerror or str(exc)
+            with contextlib.suppress(OSError):
+                path.unlink()  # no truncated file left for a reader to trust
+        try:
+            fallback = fallback or Path(tempfile.mkdtemp(prefix="exo-controller-"))
+            write(fallback / name)
+            where = f"written to {fallback / name} instead"
+        except OSError as exc:
+            where = f"and not to {fallback or tempfile.gettempdir()} either ({exc.strerror})"
+        problems.append(f"{path}: {error}; {where}")
+    return problems
 
 
 def _leg_fault(master: ControllerMaster) -> str | None:

@@ -182,7 +182,8 @@ class ControllerMaster:
         signal it, EMCY 0x8210 on a node), and the controller goes safe."""
         if self.fault_reason is None:
             p = plan.PDO_BY_COB[cob]
-            self.trip(f"{p.producer}: {p.name} of {length} bytes, {p.length} mapped (corrupt PDO)")
+            reason = f"{p.producer}: {p.name} of {length} bytes, {p.length} mapped (corrupt PDO)"
+            self.trip(reason, (plan.NODE_BY_NAME[p.producer].node_id,))
 
     def _check_load_cell(self, raw: bytes) -> None:
         """Each channel's raw reading against the last: a channel stuck at one value trips."""
@@ -201,20 +202,21 @@ class ControllerMaster:
         if node_id not in plan.NODE_BY_ID:
             return
         if data and data[0] == 0:
-            self.trip(f"{_label(node_id)} rebooted (boot-up frame during operation)")
+            self.trip(f"{_label(node_id)} rebooted (boot-up frame during operation)", (node_id,))
         elif data and data[0] != 5:
-            self.trip(f"{_label(node_id)} left Operational (NMT state {data[0]})")
+            self.trip(f"{_label(node_id)} left Operational (NMT state {data[0]})", (node_id,))
         self._heartbeat_seen[node_id] = self.sync_count  # later deadline: checking early is safe
 
     def _on_emcy(self, node_id: int, data: bytes) -> None:
         if len(data) < 8:
-            self.trip(f"{_label(node_id)} sent a malformed EMCY ({len(data)} bytes)")
+            self.trip(f"{_label(node_id)} sent a malformed EMCY ({len(data)} bytes)", (node_id,))
             return
         code, register = struct.unpack_from("<HB", data)
         if code & 0xFF00 == 0:
             return  # error reset / no error
         desc = EmcyError(code, register, data[3:], 0.0).get_desc()
-        self.trip(f"{_label(node_id)} EMCY 0x{code:04X} ({desc}), error register 0x{register:02X}")
+        reason = f"{_label(node_id)} EMCY 0x{code:04X} ({desc}), error register 0x{register:02X}"
+        self.trip(reason, (node_id,))
 
     # -- IMU ------------------------------------------------------------------------------------
     def _on_imu(self, side: str, data: bytes) -> None:
@@ -321,7 +323,10 @@ class ControllerMaster:
                     f"{plan.PDO_BY_COB[c].name} from {plan.PDO_BY_COB[c].producer}" for c in missing
                 )
                 waited = f"within {wait_s:.1f} s" if wait_s else "(in memory: it will not come)"
-                self.trip(f"no {names} for SYNC {self.sync_count} {waited}")
+                producers = tuple(
+                    plan.NODE_BY_NAME[plan.PDO_BY_COB[c].producer].node_id for c in missing
+                )
+                self.trip(f"no {names} for SYNC {self.sync_count} {waited}", producers)
                 return
             receive(msg)
         while (msg := recv(0.0)) is not None:
@@ -367,7 +372,8 @@ class ControllerMaster:
                 age = self.sync_count - self._last_seen.get(cob, 0)
                 if self.sync_count > REALTIME_MISSED_CYCLES and age > REALTIME_MISSED_CYCLES:
                     p = plan.PDO_BY_COB[cob]
-                    self.trip(f"{p.producer}: {p.name} missing for {age} SYNC periods")
+                    producer = plan.NODE_BY_NAME[p.producer].node_id
+                    self.trip(f"{p.producer}: {p.name} missing for {age} SYNC periods", (producer,))
                     return
         for cob, side in self._fb_cob.items():
             raw = self._feedback_raw.get(cob)
@@ -379,9 +385,9 @@ class ControllerMaster:
                 state is not State.OPERATION_ENABLED
                 and self._controlword[side] == Command.ENABLE_OPERATION
             ):
-                self.trip(
-                    f"{plan.drive(side).name}: drive in {state.value} (statusword 0x{status:04X})"
-                )
+                drive = plan.drive(side)
+                reason = f"{drive.name}: drive in {state.value} (statusword 0x{status:04X})"
+                self.trip(reason, (drive.node_id,))
                 return
 
     def _heartbeats_lost(self) -> bool:
@@ -392,7 +398,7 @@ class ControllerMaster:
             silent = self.sync_count - seen
             if silent > HEARTBEAT_TIMEOUT_SYNCS[n.node_id]:
                 lost_ms = 1000 * silent * self.dt
-                self.trip(f"{_label(n.node_id)} heartbeat lost for {lost_ms:.0f} ms")
+                self.trip(f"{_label(n.node_id)} heartbeat lost for {lost_ms:.0f} ms", (n.node_id,))
                 return True
             deadlines.append(seen + HEARTBEAT_TIMEOUT_SYNCS[n.node_id])
         # a heartbeat received meanwhile only moves a deadline later: checking early is safe
@@ -450,7 +456,10 @@ class ControllerMaster:
             c = commands[side]
             if self._stall[side].step(feedback[side].retraction_mm, c.velocity_mm_s * c.enable):
                 periods = self._stall[side].still_periods
-                self.trip(f"{plan.drive(side).name}: jammed, no motion in {periods} commanded ms")
+                drive = plan.drive(side)
+                self.trip(
+                    f"{drive.name}: jammed, no motion in {periods} commanded ms", (drive.node_id,)
+                )
 
     def _report(self, feedback: dict[str, DriveFeedback], commands: dict[str, LegCommand]) -> None:
         """The cycle's record and the controller's own frames: telemetry, profile updates."""
@@ -532,12 +541,15 @@ class ControllerMaster:
         """A fault stopped the run: the bus's (``fault_reason``) or a leg's own (a limit)."""
         return self.fault_reason is not None or self.exo.fault is not None
 
-    def trip(self, reason: str) -> None:
-        """Both legs to the safe state; the first reason is kept."""
+    def trip(self, reason: str, culprits: tuple[int, ...] = ()) -> None:
+        """Both legs to the safe state; the first reason is kept. ``culprits``: the node IDs
+        at fault; a drive among them is disabled at once (it cannot be trusted to release its
+        cable), the others pay theirs out first (``LegController.trip``)."""
         if self.fault_reason is None:
             self.fault_reason = reason
             self.log(f"FAULT at t = {self.t:.3f} s: {reason}")
-        self.exo.trip(reason, self.t, source="bus")
+        frozen = tuple(side for side in SIDES if plan.drive(side).node_id in culprits)
+        self.exo.trip(reason, self.t, source="bus", frozen=frozen)
 
 
 def _label(node_id: int) -> str:
