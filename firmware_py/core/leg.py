@@ -372,10 +372,13 @@ class LegController:
         if stance:
             return self._stance_step(dt, fb, theta)
         taut = self.tendon.taut_position(self.df_predictor.angle)
-        # the taut point's motion from the gyroscopes alone: with the angle correction it
-        # carried ~25 deg/s of angle-sample noise, which Eq. 9 passes on (1 + Kd)-fold
-        taut_rate = -self.tendon.lever_arm_mm * self.df_predictor.gyro_rate * DEG
-        v = self.swing.step(dt, x, fb.retraction_rate_mm_s, fb.force_n, taut, taut_rate)
+        r = self.tendon.lever_arm_mm * DEG
+        # the feedforward follows the integrated angle (rate and correction, or the set point
+        # drifts off the taut point in a fast swing); the damping acts against the gyroscopes'
+        # rate alone: the correction carries ~25 deg/s of angle-sample noise at 100 Hz, which
+        # the damping would pass on Kd-fold
+        taut_rate, gyro_rate = -r * self.df_predictor.rate, -r * self.df_predictor.gyro_rate
+        v = self.swing.step(dt, x, fb.retraction_rate_mm_s, fb.force_n, taut, taut_rate, gyro_rate)
         return LegCommand(v, True, self.mode, False)
 
     @property

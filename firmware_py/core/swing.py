@@ -65,6 +65,7 @@ class SwingController:
         force: float,
         taut_mm: float = 0.0,
         taut_rate_mm_s: float = 0.0,
+        damping_rate_mm_s: float | None = None,
     ) -> float:
         """One control period: retraction speed command, mm/s (Eq. 9).
 
@@ -74,16 +75,19 @@ class SwingController:
         suit's migration of Eq. 7), and that point's motion (``taut_rate_mm_s``, the kinematic
         term of Eq. 12) is fed forward; the PI with damping injection acts on what is left.
         With no taut point given (0, 0) this is Eq. 9 on the motor position itself.
+        ``damping_rate_mm_s``, where given, is the taut point's rate the damping acts against
+        (a smoother estimate of it than the feedforward's; default: the same).
         """
         p = self.params
         self.max_force_n = max(self.max_force_n, force)
         error = taut_mm + self.set_point_mm - retraction
         self._integral += error * dt
+        damping_rate = taut_rate_mm_s if damping_rate_mm_s is None else damping_rate_mm_s
         excess = force - p.target_max_force
         return (
             taut_rate_mm_s
             + p.kp * error
             + p.ki * self._integral
-            - p.kd * (retraction_rate - taut_rate_mm_s)
+            - p.kd * (retraction_rate - damping_rate)
             - (self.force_gain * excess if excess > 0.0 else 0.0)
         )
