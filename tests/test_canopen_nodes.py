@@ -72,6 +72,36 @@ def test_identity_mismatch_names_the_node():
         NetworkBoot(net).run()
 
 
+def test_identity_checks_the_major_revision():
+    """CiA 301 0x1018:3: a node of another major revision (another CANopen behaviour) stops
+    the boot by name; another minor revision (a fix) is accepted and logged."""
+
+    def revision(value):
+        def prepare(nodes):
+            drive = nodes.drives["right"]
+            drive.spec = dataclasses.replace(drive.spec, revision=value)
+
+        return prepare
+
+    planned = plan.NODE_BY_NAME["drive_right"].revision
+    channel = new_channel()
+    expected = r"drive_right \(node 11\) is revision 0x000203F6; the plan expects major"
+    with (
+        hil_on_memory_bus(channel, prepare=revision(0x000203F6)),
+        client_network(channel) as (net, _),
+        pytest.raises(BootError, match=expected),
+    ):
+        NetworkBoot(net).run()
+    lines: list[str] = []
+    channel = new_channel()
+    with (
+        hil_on_memory_bus(channel, prepare=revision(planned + 1)),
+        client_network(channel) as (net, _),
+    ):
+        NetworkBoot(net, log=lines.append).run()
+    assert any("drive_right" in line and "minor only" in line for line in lines), lines
+
+
 def test_missing_node_names_the_node():
     channel = new_channel()
 

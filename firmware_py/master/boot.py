@@ -4,7 +4,7 @@ Every step has a bounded wait and fails with a ``BootError`` that names the node
 wrong, so that an operator at the bench knows which cable to check. The order:
 
 1. NMT *reset node* to all, then the boot-up frame of every node of the plan;
-2. identity (0x1018): vendor and product code of every node against the plan;
+2. identity (0x1018): vendor, product code and major revision of every node against the plan;
 3. PDOs by SDO (CiA 301: invalidate, clear the mapping, write entries, set the count, validate),
    every PDO not in the plan invalidated, so nothing unplanned reaches the bus;
 4. heartbeat: producer time (0x1017) on every node, and on the drives a consumer of the
@@ -146,7 +146,18 @@ class NetworkBoot:
                 f"{_label(n)} is vendor 0x{vendor:08X} product 0x{product:08X}; the plan "
                 f"expects vendor 0x{n.vendor_id:08X} product 0x{n.product_code:08X}"
             )
-        self.log(f"{_label(n)}: vendor 0x{vendor:X} product 0x{product:X} serial {serial}")
+        # CiA 301 0x1018:3: the upper 16 bits are the major revision (the CANopen behaviour:
+        # objects, PDOs), the lower the minor (fixes without a change of behaviour)
+        if revision >> 16 != n.revision >> 16:
+            raise BootError(
+                f"{_label(n)} is revision 0x{revision:08X}; the plan expects major revision "
+                f"0x{n.revision >> 16:04X} (0x{n.revision:08X}): its CANopen behaviour may differ"
+            )
+        minor = "" if revision == n.revision else f" (the plan's 0x{n.revision:08X}: minor only)"
+        self.log(
+            f"{_label(n)}: vendor 0x{vendor:X} product 0x{product:X} revision 0x{revision:X}"
+            f"{minor} serial {serial}"
+        )
         return NodeReport(n.name, n.node_id, vendor, product, revision, serial)
 
     # -- 3. PDOs ------------------------------------------------------------------------------
@@ -173,7 +184,9 @@ class NetworkBoot:
                     self._download(n, mapping + number - 1, sub, struct.pack("<I", raw))
                 self._download(n, mapping + number - 1, 0, bytes([len(entries)]))
                 self._download(n, index, 1, struct.pack("<I", pdo.cob_id))
-        self.log(f"{_label(n)}: {len(used_r)} RPDO, {len(used_t)} TPDO configured")
+                self._verify(n, mapping + number - 1, 0, len(entries))
+                self._verify(n, index, 1, pdo.cob_id)
+        self.log(f"{_label(n)}: {len(used_r)} RPDO, {len(used_t)} TPDO configured and read back")
 
     # -- 4. heartbeat -------------------------------------------------------------------------
     def configure_heartbeat(self, n: plan.Node) -> None:
@@ -256,6 +269,15 @@ class NetworkBoot:
             raise BootError(f"{_label(n)} did not answer SDO 0x{index:04X}:{sub}: {exc}") from None
         except SdoAbortedError as exc:
             raise BootError(f"{_label(n)} refused SDO write 0x{index:04X}:{sub}: {exc}") from None
+
+    def _verify(self, n: plan.Node, index: int, sub: int, written: int) -> None:
+        """Read back what a write set: a node that accepted it but holds another value (a
+        write it silently clipped or ignored) stops the boot with both values."""
+        read = self._u32(n, index, sub)
+        if read != written:
+            raise BootError(
+                f"{_label(n)}: 0x{index:04X}:{sub} written 0x{written:X}, read back 0x{read:X}"
+            )
 
     def _probe_u32(self, n: plan.Node, index: int, sub: int) -> int | None:
         """The value, or None when the object does not exist (abort 0x06020000)."""
