@@ -322,6 +322,12 @@ def cmd_hil(args: argparse.Namespace) -> int:
 def cmd_controller(args: argparse.Namespace) -> int:
     from firmware_py.master.app import run_controller
 
+    if args.dry_run:
+        from firmware_py.master.dry_run import dry_run_on, format_table
+
+        checks = dry_run_on(_can_spec(args), args.realtime)
+        print(format_table(checks))
+        return 0 if all(c.ok for c in checks) else 1
     params = _params(args)
     if args.assist is not None:
         params = dataclasses.replace(
@@ -741,6 +747,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--assist", type=_fraction, metavar="FRACTION")
     p.add_argument("--realtime", action="store_true", help="SYNC on the wall clock at 1 kHz")
     p.add_argument("--out", type=Path, metavar="DIR", help="write the controller's log here")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check the network and exit, the drives never enabled: identity, configuration "
+        "written and read back, PDO rates and heartbeats with SYNC running, 0x1003 (exit 0 "
+        "only if all match)",
+    )
     _add_params_options(p)
     p.set_defaults(handler=cmd_controller)
 

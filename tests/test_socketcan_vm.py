@@ -38,7 +38,8 @@ def _vcanvm_ready() -> str | None:
 
 def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycles):
     """``exo run`` on real SocketCAN: the HIL and the controller as processes on vcan0, a
-    recorder on the bus; the same seed's log equals the in-memory engine's, byte for byte."""
+    recorder on the bus; the same seed's log equals the in-memory engine's, byte for byte.
+    Then ``exo controller --dry-run`` against ``exo hil`` on vcan0 passes."""
     reason = _vcanvm_ready()
     if reason:
         pytest.skip(reason)
@@ -47,9 +48,14 @@ def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycl
     options = ["--gait-cycles", "1", "--stand", "1.5", "--seed", "7"]
     exo = f"{sys.executable} -m firmware_py.cli"
     repo = Path(__file__).resolve().parents[1]
+    # then the dry run (issue 13) against the HIL on the same real bus, as a lab checks its
+    # network before a walk: it ends the HIL with its NMT Stopped
     script = (
         f"cd {repo} && {exo} run --can socketcan:vcan0 {' '.join(options)} --out {out}/run"
-        f" > {out}/run.txt 2>&1; echo $? > {out}/rc"
+        f" > {out}/run.txt 2>&1; echo $? > {out}/rc;"
+        f" ({exo} hil --can socketcan:vcan0 --gait-cycles 1 > {out}/hil.txt 2>&1 &);"
+        f" sleep 3; {exo} controller --can socketcan:vcan0 --dry-run > {out}/dry.txt 2>&1;"
+        f" echo $? > {out}/dry_rc"
     )
     env = {**os.environ, "VCANVM_OUT": str(out), "VCANVM_TIMEOUT": "600"}
     vm = subprocess.run(
@@ -78,3 +84,6 @@ def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycl
     )
     assert local.returncode == 0, local.stderr[-2000:]
     assert (out / "run" / "bus.log").read_bytes() == (here / "bus.log").read_bytes()
+    dry = (out / "dry.txt").read_text()
+    assert (out / "dry_rc").read_text().strip() == "0", dry
+    assert "dry run passed" in dry and dry.count("| ok |") == 5, dry

@@ -43,6 +43,23 @@ ABORT_CONNECTION_DISABLE_VOLTAGE = 2  # CiA 402 0x6007
 FAULT_REACTION_DISABLE_DRIVE = 0  # CiA 402 0x605E
 
 
+#: (index, struct format, value) of every drive's CiA 402 configuration, in write order
+DRIVE_CONFIGURATION: tuple[tuple[int, str, int], ...] = (
+    # a drive that loses the controller (its heartbeat, or its own bus-off) frees its motor at
+    # once: for a cable, the slack state (Elmo's default, 1, goes through the fault
+    # reaction's deceleration, still pulling)
+    (0x6007, "<h", ABORT_CONNECTION_DISABLE_VOLTAGE),
+    # and a drive that faults frees it at once too, rather than stopping the motor on a ramp
+    # first (Elmo's default, 2: the quick-stop ramp, pulling all the while)
+    (0x605E, "<h", FAULT_REACTION_DISABLE_DRIVE),
+    (0x6060, "<b", cia402.PROFILE_VELOCITY_MODE),
+    (0x60FF, "<i", 0),
+    (0x6083, "<I", PROFILE_ACCELERATION),
+    (0x6084, "<I", PROFILE_ACCELERATION),
+    (0x6085, "<I", QUICK_STOP_DECELERATION),
+)
+
+
 class BootError(RuntimeError):
     """The network could not be brought up; the message names the node."""
 
@@ -197,21 +214,21 @@ class NetworkBoot:
 
     # -- 5. CiA 402 ---------------------------------------------------------------------------
     def power_up_drive(self, n: plan.Node) -> None:
-        # a drive that loses the controller (its heartbeat, or its own bus-off) frees its
-        # motor at once: for a cable, the slack state (Elmo's default, 1, goes through the
-        # fault reaction's deceleration, still pulling)
-        self._download(n, 0x6007, 0, struct.pack("<h", ABORT_CONNECTION_DISABLE_VOLTAGE))
-        # and a drive that faults frees it at once too, rather than stopping the motor on a
-        # ramp first (Elmo's default, 2: the quick-stop ramp, pulling all the while)
-        self._download(n, 0x605E, 0, struct.pack("<h", FAULT_REACTION_DISABLE_DRIVE))
-        self._download(n, 0x6060, 0, struct.pack("<b", cia402.PROFILE_VELOCITY_MODE))
-        self._download(n, 0x60FF, 0, struct.pack("<i", 0))
-        for index, value in (
-            (0x6083, PROFILE_ACCELERATION),
-            (0x6084, PROFILE_ACCELERATION),
-            (0x6085, QUICK_STOP_DECELERATION),
-        ):
-            self._download(n, index, 0, struct.pack("<I", value))
+        self.configure_drive(n)
+        self.enable_drive(n)
+
+    def configure_drive(self, n: plan.Node) -> None:
+        """The CiA 402 objects the controller relies on, written and read back; the drive is
+        left in whatever state it is (``enable_drive`` powers it)."""
+        for index, fmt, value in DRIVE_CONFIGURATION:
+            self._download(n, index, 0, struct.pack(fmt, value))
+            read = struct.unpack(fmt, self._upload(n, index, 0)[: struct.calcsize(fmt)])[0]
+            if read != value:
+                raise BootError(f"{_label(n)}: 0x{index:04X} written {value}, read back {read}")
+
+    def enable_drive(self, n: plan.Node) -> None:
+        """Fault reset where needed, then Shutdown, Switch on, Enable operation, each checked
+        on the statusword, and the mode display checked."""
         if self.drive_state(n) is State.FAULT:
             self._controlword(n, Command.FAULT_RESET)
             self._wait_state(n, State.SWITCH_ON_DISABLED)

@@ -1,0 +1,95 @@
+"""``exo controller --dry-run`` against the emulated nodes on the in-memory bus: the network
+checked as a run would boot it, the drives never enabled, one line naming each mismatch."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import canopen
+
+from firmware_py.canbus import plan
+from firmware_py.canbus.cia402 import State
+from firmware_py.canbus.memory_bus import MemoryBus
+from firmware_py.master.dry_run import dry_run, format_table
+from tests.bus_support import hil_on_memory_bus, new_channel
+
+
+def _dry_run(prepare=None):
+    """The dry run's checks, and every drive state the emulators went through."""
+    channel = new_channel()
+    states: list[State] = []
+
+    def watch(nodes):
+        if prepare is not None:
+            prepare(nodes)
+        for drive in nodes.drives.values():
+            step = drive.device_step
+
+            def recorded(t, drive=drive, step=step):
+                states.append(drive.state)
+                step(t)
+
+            drive.device_step = recorded
+
+    with hil_on_memory_bus(channel, prepare=watch):
+        # as `exo controller` opens it: a bus the master reads in its own thread
+        bus = MemoryBus(channel)
+        try:
+            checks = dry_run(canopen.Network(bus), log=lambda line: None)
+        finally:
+            bus.shutdown()
+    return checks, states
+
+
+def test_the_emulated_network_passes_and_no_drive_is_enabled():
+    checks, states = _dry_run()
+    table = format_table(checks)
+    assert all(c.ok for c in checks), table
+    assert [c.name for c in checks] == [n.name for n in plan.SLAVES]
+    for c in checks:
+        assert c.configuration == "written, read back" and c.errors == "none", table
+        assert c.heartbeat == f"{plan.heartbeat_ms(plan.NODE_BY_NAME[c.name])} ms", table
+    assert states and State.OPERATION_ENABLED not in states  # SYNC ran; no motor powered
+    assert "dry run passed" in table
+
+
+def test_a_node_of_another_make_fails_with_its_line():
+    def wrong_product(nodes):
+        drive = nodes.drives["left"]
+        drive.spec = dataclasses.replace(drive.spec, product_code=0x00012345)
+
+    checks, states = _dry_run(wrong_product)
+    by_name = {c.name: c for c in checks}
+    assert not by_name["drive_left"].ok and by_name["drive_right"].ok
+    assert "product 0x00012345" in by_name["drive_left"].problems[0]
+    assert State.OPERATION_ENABLED not in states
+    assert "dry run FAILED" in format_table(checks)
+
+
+def test_a_value_the_node_does_not_keep_fails_with_both_values():
+    """A drive that accepts 0x6007 but keeps its own value (a firmware that clips it)."""
+
+    def ignores_abort_option(nodes):
+        drive = nodes.drives["right"]
+        set_data = drive.node.set_data
+
+        def keep_own(index, subindex, data, check_writable=False):
+            set_data(index, subindex, data, check_writable)
+            if index == 0x6007:  # the write is answered, and the drive's own 1 stays
+                drive._store(0x6007, 0, (1).to_bytes(2, "little"))
+
+        drive.node.set_data = keep_own
+
+    checks, _ = _dry_run(ignores_abort_option)
+    right = {c.name: c for c in checks}["drive_right"]
+    assert not right.ok
+    assert "0x6007 written 2, read back 1" in right.problems[0], right.problems
+
+
+def test_a_silent_tpdo_is_named():
+    def mute_load_cell(nodes):
+        nodes.loadcell.go_bus_off()
+
+    checks, _ = _dry_run(mute_load_cell)
+    cell = {c.name: c for c in checks}["loadcell"]
+    assert not cell.ok and cell.problems
