@@ -333,7 +333,18 @@ def cmd_controller(args: argparse.Namespace) -> int:
         params = dataclasses.replace(
             params, profile=dataclasses.replace(params.profile, assist_fraction=args.assist)
         )
-    result = run_controller(_can_spec(args), params, args.duration, args.out, args.realtime)
+    bus_log = args.bus_log
+    if bus_log is None and args.out is not None and not args.no_bus_log:
+        bus_log = args.out / "controller_bus.log"
+    result = run_controller(
+        _can_spec(args),
+        params,
+        args.duration,
+        args.out,
+        args.realtime,
+        bus_log=bus_log,
+        bus_log_max_bytes=round(args.bus_log_max_mb * 1024 * 1024),
+    )
     if result.fault:
         print(f"controller stopped on a fault: {result.fault}", file=sys.stderr)
         return 1
@@ -747,6 +758,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--assist", type=_fraction, metavar="FRACTION")
     p.add_argument("--realtime", action="store_true", help="SYNC on the wall clock at 1 kHz")
     p.add_argument("--out", type=Path, metavar="DIR", help="write the controller's log here")
+    p.add_argument(
+        "--bus-log",
+        type=Path,
+        metavar="FILE.log",
+        help="every frame the controller sends and receives, candump -L (default "
+        "OUT/controller_bus.log with --out)",
+    )
+    p.add_argument(
+        "--bus-log-max-mb",
+        type=_ranged(float, 0.01, 1e6, "a size in MB above 0"),
+        default=500.0,
+        metavar="MB",
+        help="start a new bus log file past this size (default 500)",
+    )
+    p.add_argument("--no-bus-log", action="store_true", help="no bus log of the controller's own")
     p.add_argument(
         "--dry-run",
         action="store_true",

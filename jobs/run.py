@@ -113,6 +113,7 @@ def controller_args(opts: RunOptions, duration: float) -> list[str]:
         f"{duration:.3f}",
         "--out",
         str(opts.out_dir),
+        "--no-bus-log",  # the HIL serving the hub writes the run's bus.log, in the bus's order
     ]
     return [*args, "--realtime"] if opts.realtime else args
 

@@ -37,3 +37,19 @@ class DataFrame(can.Message):
         self.error_state_indicator = False
         self.data = data if type(data) is bytearray else bytearray(data)
         self.dlc = len(self.data)
+
+
+def restamped(msg: can.Message, timestamp: float, is_rx: bool, channel: str) -> can.Message:
+    """A copy of ``msg``'s frame with another time, direction and channel (for a log)."""
+    return can.Message(
+        timestamp=timestamp,
+        arbitration_id=msg.arbitration_id,
+        is_extended_id=msg.is_extended_id,
+        is_remote_frame=msg.is_remote_frame,
+        is_error_frame=msg.is_error_frame,
+        is_fd=msg.is_fd,
+        is_rx=is_rx,
+        dlc=msg.dlc,
+        data=msg.data,
+        channel=channel,
+    )

@@ -116,6 +116,7 @@ class MemoryBus(can.BusABC):
         **kwargs: Any,
     ) -> None:
         self.wire = wire_ if wire_ is not None else wire(str(channel))
+        self.channel = self.wire.name  # as python-can's SocketCAN bus names its own
         self.channel_info = f"in-memory bus {self.wire.name!r}"
         self.receive_own_messages = receive_own_messages
         self.listeners: list[can.Listener] = []

@@ -22,6 +22,7 @@ from typing import Any
 import can
 
 from firmware_py.canbus import plan
+from firmware_py.canbus.frame import restamped
 
 LOG_CHANNEL = "can0"  # the channel name of lock-step logs, whatever the transport
 BLOCK_LINES = 1024  # lines per write: ~0.14 s of bus; a fault's stop() flushes the rest
@@ -68,19 +69,8 @@ class SimTimeLogWriter(can.CanutilsLogWriter):
 
     def _write_general(self, msg: can.Message) -> None:
         self.flush_block()
-        stamped = can.Message(
-            timestamp=round(self.syncs * self.period_s, 6),
-            arbitration_id=msg.arbitration_id,
-            is_extended_id=msg.is_extended_id,
-            is_remote_frame=msg.is_remote_frame,
-            is_error_frame=msg.is_error_frame,
-            is_fd=msg.is_fd,
-            is_rx=True,
-            dlc=msg.dlc,
-            data=msg.data,
-            channel=self.channel,
-        )
-        super().on_message_received(stamped)
+        stamp = round(self.syncs * self.period_s, 6)
+        super().on_message_received(restamped(msg, stamp, True, self.channel))
 
     def flush_block(self) -> None:
         if self._lines:

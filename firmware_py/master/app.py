@@ -26,6 +26,7 @@ import canopen
 import numpy as np
 
 from firmware_py.canbus import plan
+from firmware_py.canbus.session_record import DEFAULT_MAX_BYTES, RecordedBus
 from firmware_py.canbus.transport import close_bus, open_bus
 from firmware_py.core.exo import SIDES, ExoController
 from firmware_py.master.boot import BootError, NetworkBoot
@@ -120,18 +121,27 @@ def run_controller(
     realtime: bool = False,
     scaling: plan.DriveScaling | None = None,
     log: Callable[[str], None] = print,
+    bus_log: Path | None = None,
+    bus_log_max_bytes: int = DEFAULT_MAX_BYTES,
 ) -> ControllerResult:
-    """The controller program: open the bus, run a session, write its log into ``out_dir``."""
+    """The controller program: open the bus, run a session, write its log into ``out_dir``;
+    with ``bus_log``, every frame it sends and receives into that candump file as it goes
+    (``firmware_py.canbus.session_record``, rotated at ``bus_log_max_bytes``)."""
     bus = open_bus(can_spec)
+    recorded = None
+    if bus_log is not None:
+        bus = recorded = RecordedBus(bus, bus_log, bus_log_max_bytes)
     try:
         master, result = control_session(bus, params, duration_s, realtime, scaling, log)
         if out_dir is not None and master is not None:
             result.unwritten = write_outputs(out_dir, master, result)
-            for line in result.unwritten:
-                log(f"controller log: {line}")
-        return result
     finally:
         close_bus(bus)
+    if recorded is not None and recorded.failure is not None:
+        result.unwritten.append(recorded.failure)
+    for line in result.unwritten:
+        log(f"controller log: {line}")
+    return result
 
 
 def write_outputs(out_dir: Path, master: ControllerMaster, result: ControllerResult) -> list[str]:
