@@ -39,7 +39,9 @@ def _vcanvm_ready() -> str | None:
 def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycles):
     """``exo run`` on real SocketCAN: the HIL and the controller as processes on vcan0, a
     recorder on the bus; the same seed's log equals the in-memory engine's, byte for byte.
-    Then ``exo controller --dry-run`` against ``exo hil`` on vcan0 passes."""
+    Then ``exo controller --dry-run`` against ``exo hil`` on vcan0 passes, ``tools/deploy/
+    can-up.sh`` brings vcan1 up, and ``canplayer`` replays the run's log onto it into the
+    Rerun listener, every frame decoded."""
     reason = _vcanvm_ready()
     if reason:
         pytest.skip(reason)
@@ -55,11 +57,22 @@ def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycl
         f" > {out}/run.txt 2>&1; echo $? > {out}/rc;"
         f" ({exo} hil --can socketcan:vcan0 --gait-cycles 1 > {out}/hil.txt 2>&1 &);"
         f" sleep 3; {exo} controller --can socketcan:vcan0 --dry-run > {out}/dry.txt 2>&1;"
-        f" echo $? > {out}/dry_rc"
+        f" echo $? > {out}/dry_rc;"
+        # and the deployment steps: the interface brought up by the project's script, the
+        # run's log replayed onto it with can-utils' canplayer into the Rerun listener
+        # (its first 200 frames and the NMT Stop, 10 ms apart: the listener on the VM's
+        # emulated CPU took 588 of 2000 sent 2 ms apart, the socket's buffer overrun)
+        f" tools/deploy/can-up.sh vcan1 > {out}/can_up.txt 2>&1; echo $? > {out}/can_up_rc;"
+        f" {{ head -n 200 {out}/run/bus.log; grep ' 000#0200 ' {out}/run/bus.log; }}"
+        f" > {out}/replay.log;"
+        f" (timeout 300 {exo} viz --live --can socketcan:vcan1 --lockstep --exit-on-stop"
+        f" --save {out}/replay.rrd > {out}/viz.txt 2>&1; echo $? > {out}/viz_rc) &"
+        f" for i in $(seq 1 200); do grep -q listening {out}/viz.txt && break; sleep 1; done;"
+        f" canplayer -g 10 -I {out}/replay.log vcan1=can0; wait"
     )
-    env = {**os.environ, "VCANVM_OUT": str(out), "VCANVM_TIMEOUT": "600"}
+    env = {**os.environ, "VCANVM_OUT": str(out), "VCANVM_TIMEOUT": "900"}
     vm = subprocess.run(
-        ["bash", str(VCANVM / "run"), script], capture_output=True, text=True, timeout=700, env=env
+        ["bash", str(VCANVM / "run"), script], capture_output=True, text=True, timeout=1000, env=env
     )
     assert vm.returncode == 0, vm.stderr[-2000:]
     report = (out / "run.txt").read_text()
@@ -87,3 +100,11 @@ def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycl
     dry = (out / "dry.txt").read_text()
     assert (out / "dry_rc").read_text().strip() == "0", dry
     assert "dry run passed" in dry and dry.count("| ok |") == 5, dry
+    can_up = (out / "can_up.txt").read_text()
+    assert (out / "can_up_rc").read_text().strip() == "0", can_up
+    assert "qlen 1000" in can_up and "UP" in can_up, can_up
+    viz = (out / "viz.txt").read_text()
+    assert (out / "viz_rc").read_text().strip() == "0", viz
+    logged = len((out / "replay.log").read_text().splitlines())
+    assert f"{logged} frames" in viz and "0 unknown, 0 malformed" in viz, (logged, viz)
+    assert (out / "replay.rrd").stat().st_size > 0
