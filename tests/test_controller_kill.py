@@ -26,11 +26,30 @@ CONSUMER_S = plan.heartbeat_consumer_ms(plan.CONTROLLER) / 1000.0
 CONTROLLER = ["controller", "--duration", "50", "--config", "emulated_rig"]
 
 
+SIGNAL_AT_S = 6.5  # simulated: boot, calibration and walking, well into the run
+
+
+def _wait_until_simulated(log: pathlib.Path, t_s: float, hil, timeout_s: float = 120.0) -> None:
+    """Until the lock-step bus log has reached ``t_s`` of simulated time (its lines carry the
+    SYNC's time): a wall-clock wait would depend on how fast this machine is today."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert hil.poll() is None, "the HIL ended before the signal"
+        if log.exists():
+            with log.open("rb") as f:
+                f.seek(max(0, log.stat().st_size - 4096))
+                lines = f.read().split(b"\n")[:-1]  # the last may be half written
+            if lines and lines[-1].startswith(b"(") and float(lines[-1][1:].split(b")")[0]) >= t_s:
+                return
+        time.sleep(0.05)
+    raise AssertionError(f"the run did not reach {t_s} s of simulated time in {timeout_s} s")
+
+
 def _signal_mid_run(tmp_path, signum: int, controller_args: tuple[str, ...] = ()) -> int:
     """The HIL serving the hub (its bus log and truth in ``tmp_path``), the controller joined
-    to it, and ``signum`` sent to the controller six seconds in (boot, calibration and
-    walking: well into the run). Returns the controller's exit status, once the HIL has
-    ended on its own."""
+    to it, and ``signum`` sent to the controller once the run is ``SIGNAL_AT_S`` in (boot,
+    calibration and walking: well into the run). Returns the controller's exit status, once
+    the HIL has ended on its own."""
     exo = [sys.executable, "-m", "firmware_py.cli"]
     serve = ["--can", "serve:127.0.0.1:0", "--bus-log", str(tmp_path / "bus.log")]
     hil = subprocess.Popen(
@@ -46,7 +65,7 @@ def _signal_mid_run(tmp_path, signum: int, controller_args: tuple[str, ...] = ()
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        time.sleep(6.0)
+        _wait_until_simulated(tmp_path / "bus.log", SIGNAL_AT_S, hil)
         ctrl.send_signal(signum)
         status = ctrl.wait(timeout=30)
         assert hil.wait(timeout=60) == 0
