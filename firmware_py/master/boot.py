@@ -117,8 +117,7 @@ class NetworkBoot:
         self.reset_and_wait()
         reports = [self.check_identity(n) for n in self.nodes]
         for n in self.nodes:
-            self.configure_pdos(n)
-            self.configure_heartbeat(n)
+            self.configure_node(n)
         self.send_heartbeat()  # the consumers just configured arm on it
         drives = [n for n in self.nodes if n.kind == "drive"]
         try:
@@ -130,6 +129,12 @@ class NetworkBoot:
         self.network.nmt.state = "OPERATIONAL"
         self.log("NMT start: all nodes operational")
         return reports
+
+    def configure_node(self, n: plan.Node) -> None:
+        """PDOs and heartbeat, written and read back (the drives' CiA 402 objects come with
+        their power-up, ``configure_drive``)."""
+        self.configure_pdos(n)
+        self.configure_heartbeat(n)
 
     def disable_drives(self, drives: list[plan.Node]) -> None:
         """After a failed boot: every drive to Switch on disabled (Disable voltage), its motor

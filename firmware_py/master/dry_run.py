@@ -95,8 +95,7 @@ def _configure(boot: NetworkBoot, n: plan.Node, check: NodeCheck) -> None:
             f"0x{report.vendor_id:X}/0x{report.product_code:X} rev 0x{report.revision:X} "
             f"serial {report.serial}"
         )
-        boot.configure_pdos(n)
-        boot.configure_heartbeat(n)
+        boot.configure_node(n)
         if n.kind == "drive":
             boot.configure_drive(n)
         check.configuration = "written, read back"
