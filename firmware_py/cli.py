@@ -287,8 +287,11 @@ def cmd_experiment_all(args: argparse.Namespace) -> int:
 
 
 def cmd_hil(args: argparse.Namespace) -> int:
+    from firmware_py.installation import load_installation
     from hil.app import run_hil
     from jobs.run import HIL_READY, RunOptions, make_rig
+
+    load_installation(args.installation).apply()
 
     opts = RunOptions(
         activity=args.activity,
@@ -319,13 +322,29 @@ def cmd_hil(args: argparse.Namespace) -> int:
     return 0
 
 
+def _installation(args: argparse.Namespace):
+    """The configuration's [bus] and [nodes.*], applied to the bus plan before the bus opens."""
+    from firmware_py.installation import load_installation
+
+    config = getattr(args, "config", None)
+    installation = load_installation(resolve_config(config) if config else None)
+    installation.apply()
+    return installation
+
+
 def cmd_controller(args: argparse.Namespace) -> int:
     from firmware_py.master.app import run_controller
+    from firmware_py.master.configuration import ConfigurationError
+    from firmware_py.master.realtime import SyncUnavailable
 
+    installation = _installation(args)
     if args.dry_run:
         from firmware_py.master.dry_run import dry_run_on, format_table
 
-        checks = dry_run_on(_can_spec(args), args.realtime)
+        try:
+            checks = dry_run_on(_can_spec(args), args.realtime, dcf_files=installation.dcf_files)
+        except ConfigurationError as exc:
+            raise CliError(str(exc)) from None
         print(format_table(checks))
         return 0 if all(c.ok for c in checks) else 1
     params = _params(args)
@@ -336,15 +355,20 @@ def cmd_controller(args: argparse.Namespace) -> int:
     bus_log = args.bus_log
     if bus_log is None and args.out is not None and not args.no_bus_log:
         bus_log = args.out / "controller_bus.log"
-    result = run_controller(
-        _can_spec(args),
-        params,
-        args.duration,
-        args.out,
-        args.realtime,
-        bus_log=bus_log,
-        bus_log_max_bytes=round(args.bus_log_max_mb * 1024 * 1024),
-    )
+    try:
+        result = run_controller(
+            _can_spec(args),
+            params,
+            args.duration,
+            args.out,
+            args.realtime,
+            bus_log=bus_log,
+            bus_log_max_bytes=round(args.bus_log_max_mb * 1024 * 1024),
+            sync=args.sync,
+            dcf_files=installation.dcf_files,
+        )
+    except SyncUnavailable as exc:
+        raise CliError(str(exc)) from None
     if result.fault:
         print(f"controller stopped on a fault: {result.fault}", file=sys.stderr)
         return 1
@@ -420,7 +444,8 @@ def cmd_bus_load(args: argparse.Namespace) -> int:
 
     from firmware_py.canbus.busload import format_table, report
 
-    rep = report(args.bitrate)
+    installation = _installation(args)
+    rep = report(args.bitrate or installation.bitrate)
     print(json.dumps(rep, indent=1) if args.json else format_table(rep))
     return 0 if rep["load_percent_worst"] <= rep["limit_percent"] else 1
 
@@ -428,6 +453,7 @@ def cmd_bus_load(args: argparse.Namespace) -> int:
 def cmd_dbc(args: argparse.Namespace) -> int:
     from firmware_py.canbus import dbc
 
+    _installation(args)
     path = args.path or dbc.default_path()
     text = dbc.render()
     if args.check:
@@ -574,6 +600,13 @@ def _add_walk(p: argparse.ArgumentParser, seeds: bool = False) -> None:
         help="standing still before the first step: calibration and pretension (default 5)",
     )
     p.add_argument("--realtime", action="store_true", help="SYNC on the wall clock at 1 kHz")
+    p.add_argument(
+        "--installation",
+        type=Path,
+        metavar="FILE.toml",
+        help="emulate the nodes with the IDs of this configuration's [nodes.*] (the wiring of "
+        "an installation; nothing else of the file is read)",
+    )
     p.add_argument(
         "--drive-od",
         type=Path,
@@ -756,7 +789,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="seconds of control (simulated in lock-step), then shutdown",
     )
     p.add_argument("--assist", type=_fraction, metavar="FRACTION")
-    p.add_argument("--realtime", action="store_true", help="SYNC on the wall clock at 1 kHz")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="SYNC on the wall clock at 1 kHz; asks for SCHED_FIFO, mlockall and a receive "
+        "buffer, and ends with a timing report",
+    )
+    p.add_argument(
+        "--sync",
+        choices=("auto", "kernel", "python"),
+        default="auto",
+        help="in real time, who sends the SYNC: the kernel's broadcast manager "
+        "(SocketCAN's send_periodic), the master's own clock, or auto: the kernel where the "
+        "bus has it (default)",
+    )
     p.add_argument("--out", type=Path, metavar="DIR", help="write the controller's log here")
     p.add_argument(
         "--bus-log",
@@ -829,13 +875,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=cmd_bench)
 
     p = sub.add_parser("bus-load", help="worst-case bus load of the PDO plan")
-    p.add_argument("--bitrate", type=_bitrate, default=1_000_000, metavar="B")
+    p.add_argument(
+        "--bitrate",
+        type=_bitrate,
+        metavar="B",
+        help="bit/s (default: the configuration's [bus] bitrate, 1000000 without one)",
+    )
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE.toml",
+        help="the node IDs and bitrate of an installation",
+    )
     p.set_defaults(handler=cmd_bus_load)
 
     p = sub.add_parser("dbc", help="generate dbc/exo.dbc from the bus plan")
     p.add_argument("--check", action="store_true", help="fail when the committed file is stale")
     p.add_argument("--path", type=Path, help="default: dbc/exo.dbc of the checkout")
+    p.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE.toml",
+        help="the COB-IDs of an installation's node IDs ([nodes.*]; write it with --path)",
+    )
     p.set_defaults(handler=cmd_dbc)
 
     p = sub.add_parser("bus-hub", help="a local CAN hub (socketcand protocol, 127.0.0.1 only)")

@@ -142,6 +142,10 @@ _SECTIONS: dict[str, type] = {
 }
 
 
+#: tables of the same file that describe the installation, not the control
+INSTALLATION_KEYS = ("bus", "nodes")
+
+
 class ConfigError(ValueError):
     """A configuration file or value that cannot be used, with the key that is wrong."""
 
@@ -214,8 +218,12 @@ def params_from_dict(
             changes["device"] = _device(value)
         elif key in RANGES[""]:
             changes[key] = _number("", key, value)
+        elif key in INSTALLATION_KEYS:
+            continue  # the bus and its nodes: firmware_py.installation reads them
         else:
-            allowed = ", ".join(sorted([*_SECTIONS, "device", "subject", *RANGES[""]]))
+            allowed = ", ".join(
+                sorted([*_SECTIONS, "device", "subject", *INSTALLATION_KEYS, *RANGES[""]])
+            )
             raise ConfigError(f"unknown key '{key}' (allowed: {allowed})")
     if "device" in changes:
         changes["stance"] = stance_from_device(

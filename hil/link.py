@@ -35,11 +35,16 @@ from firmware_py.canbus import plan
 from firmware_py.canbus.busload import worst_case_bits
 from firmware_py.canbus.frame import DataFrame
 
-#: the nodes' frames the controller expects every cycle: losing one is seen at once; a lost
-#: heartbeat or IMU frame is ridden through by design (two heartbeat periods, IMU dropouts)
-DEADLINE_COB_IDS = frozenset(
-    p.cob_id for p in plan.PDOS if p.trigger == "sync" and p.producer != "controller"
-)
+
+def deadline_cob_ids() -> frozenset[int]:
+    """The nodes' frames the controller expects every cycle: losing one is seen at once; a
+    lost heartbeat or IMU frame is ridden through by design (two heartbeat periods, IMU
+    dropouts). By the installed plan's COB-IDs."""
+    return frozenset(
+        p.cob_id for p in plan.PDOS if p.trigger == "sync" and p.producer != "controller"
+    )
+
+
 BABBLE_COB_ID = 0x001
 BABBLE_FRAMES_PER_MS = 1_000 // worst_case_bits(8)  # 1 Mbit/s: 1000 bits per millisecond
 
@@ -58,6 +63,7 @@ class Link:
         self._delayed: deque[tuple[float, can.Message]] = deque()
         self._draws = random.Random(seed)
         self._babble_count = 0
+        self._deadline_cob_ids = deadline_cob_ids()
         #: called with the time of the first frame a fault has cost (the report's effect)
         self.on_first_loss: Callable[[float], None] | None = None
 
@@ -65,7 +71,7 @@ class Link:
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.truncated and msg.arbitration_id in self.truncated:
             msg = DataFrame(msg.arbitration_id, bytes(msg.data[:-1]))
-        if self._lost(report=msg.arbitration_id in DEADLINE_COB_IDS):
+        if self._lost(report=msg.arbitration_id in self._deadline_cob_ids):
             return
         if self.latency_s > 0.0:
             self._delayed.append((self.t + self.latency_s, msg))

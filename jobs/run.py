@@ -41,6 +41,7 @@ import can
 import numpy as np
 
 from firmware_py.canbus.recording import bus_logger
+from firmware_py.installation import load_installation
 from hil.device import device_json
 from hil.faults import parse_fault
 from hil.rig import SIDES, Rig
@@ -98,6 +99,8 @@ def hil_args(opts: RunOptions) -> list[str]:
         args.append("--realtime")
     if opts.vendor_dcf is not None:
         args += ["--drive-od", str(opts.vendor_dcf)]
+    if opts.config is not None:
+        args += ["--installation", str(opts.config)]
     return args
 
 
@@ -264,6 +267,9 @@ def identify_first(opts: RunOptions) -> tuple[RunOptions, dict | None]:
 
 
 def run_job(opts: RunOptions) -> dict:
+    # the configuration's node IDs onto the bus plan, here (the in-process engine, a sweep's
+    # worker) and in the HIL's process (``--installation``); the controller reads its --config
+    load_installation(opts.config).apply()
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     opts, identification = identify_first(opts)
     rig = make_rig(opts)  # the controller's duration and the report's description

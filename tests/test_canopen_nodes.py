@@ -85,7 +85,7 @@ def test_identity_checks_the_major_revision():
 
     planned = plan.NODE_BY_NAME["drive_right"].revision
     channel = new_channel()
-    expected = r"drive_right \(node 11\) is revision 0x000203F6; the plan expects major"
+    expected = r"drive_right \(node 11\) is revision 0x000203F6; its DCF expects major"
     with (
         hil_on_memory_bus(channel, prepare=revision(0x000203F6)),
         client_network(channel) as (net, _),
@@ -185,19 +185,30 @@ def test_state_machine_walk_and_quick_stop(booted):
     command(Command.SHUTDOWN, State.READY_TO_SWITCH_ON)
     command(Command.SWITCH_ON, State.SWITCHED_ON)
     command(Command.ENABLE_OPERATION, State.OPERATION_ENABLED)
+    # the DCF's quick-stop option 0: the drive function disabled at once, no ramp
+    assert struct.unpack("<h", sdo.upload(0x605A, 0))[0] == 0
+    command(Command.QUICK_STOP, State.SWITCH_ON_DISABLED)
+    # Elmo's default, 2: the quick-stop ramp first, then Switch on disabled once at rest
+    sdo.download(0x605A, 0, struct.pack("<h", 2))
+    command(Command.SHUTDOWN, State.READY_TO_SWITCH_ON)
+    command(Command.SWITCH_ON, State.SWITCHED_ON)
+    command(Command.ENABLE_OPERATION, State.OPERATION_ENABLED)
     command(Command.QUICK_STOP, State.QUICK_STOP_ACTIVE)
     _sync(bus, 3, nodes)  # at rest: the stop completes and option code 2 disables the drive
     assert boot.drive_state(n) is State.SWITCH_ON_DISABLED
 
 
-@pytest.mark.parametrize(("option", "reaction"), [(2, State.SWITCH_ON_DISABLED), (1, State.FAULT)])
+@pytest.mark.parametrize(
+    ("option", "reaction"),
+    [(3, State.SWITCH_ON_DISABLED), (2, State.SWITCH_ON_DISABLED), (1, State.FAULT)],
+)
 def test_drive_reacts_as_0x6007_says_when_the_master_heartbeat_stops(booted, option, reaction):
-    """0x6007 = 2 (the boot's: disable voltage, the motor free at once) or 1 (Elmo's default:
-    a fault, 0x603F = 0x8130); the EMCY 0x8130 either way."""
+    """0x6007 = 3 (the DCF's: quick stop, with 0x605A = 0 the motor free at once), 2 (disable
+    voltage) or 1 (Elmo's default: a fault, 0x603F = 0x8130); the EMCY 0x8130 either way."""
     nodes, channel, bus, boot = booted
     drive = nodes.drives["left"]
     sdo = boot.remote["drive_left"].sdo
-    assert struct.unpack("<h", sdo.upload(0x6007, 0))[0] == 2  # what the boot wrote
+    assert struct.unpack("<h", sdo.upload(0x6007, 0))[0] == 3  # what the boot wrote
     sdo.download(0x6007, 0, struct.pack("<h", option))
     assert drive.state is State.OPERATION_ENABLED
     with collecting(channel) as seen:
@@ -304,3 +315,15 @@ def test_statusword_velocity_bits_in_profile_velocity_mode(booted):
     _sync(bus, 30, nodes)
     assert not left.statusword & (1 << 12)
     assert abs(struct.unpack("<i", left.raw(0x606C, 0))[0]) > 100
+
+
+def test_target_velocity_is_held_to_the_max_profile_velocity(booted):
+    """CiA 402 0x607F bounds the velocity a drive follows in profile velocity mode, whatever
+    0x60FF asks: the DCF's limit guards against a master gone wrong."""
+    nodes, _channel, bus, boot = booted
+    drive, sdo = nodes.drives["left"], boot.remote["drive_left"].sdo
+    sdo.download(0x607F, 0, struct.pack("<I", 100_000))
+    for asked, followed in ((400_000, 100_000), (-400_000, -100_000), (50_000, 50_000)):
+        sdo.download(0x60FF, 0, struct.pack("<i", asked))
+        _sync(bus, 2, nodes)
+        assert drive._target_velocity() == followed

@@ -26,6 +26,7 @@ telemetry. So the plan shares frames where CANopen allows it:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -151,9 +152,9 @@ ELMO_VENDOR_ID = 0x0000009A
 ELMO_GOLD_PRODUCT = 0x00030923
 PROJECT_VENDOR_ID = 0x00000EA5  # placeholder vendor ID of this project's own sensor nodes
 
-CONTROLLER = Node("controller", 0x01, "controller")
-NODES: tuple[Node, ...] = (
-    CONTROLLER,
+#: the plan's nodes with their default IDs; ``use_node_ids`` applies an installation's own
+DEFAULT_NODES: tuple[Node, ...] = (
+    Node("controller", 0x01, "controller"),
     Node(
         "drive_left",
         0x0A,
@@ -178,9 +179,12 @@ NODES: tuple[Node, ...] = (
     Node("imu_right", 0x15, "imu", "right", PROJECT_VENDOR_ID, 0x00000101, 1, "exo_imu.eds"),
     Node("loadcell", 0x1E, "loadcell", None, PROJECT_VENDOR_ID, 0x00000201, 1, "exo_loadcell.eds"),
 )
-NODE_BY_NAME = {n.name: n for n in NODES}
-NODE_BY_ID = {n.node_id: n for n in NODES}
-SLAVES = tuple(n for n in NODES if n.kind != "controller")
+# The installed plan (set by ``_install``, below): every module reads these at call time.
+NODES: tuple[Node, ...] = DEFAULT_NODES
+CONTROLLER: Node = DEFAULT_NODES[0]
+NODE_BY_NAME: dict[str, Node] = {}
+NODE_BY_ID: dict[int, Node] = {}
+SLAVES: tuple[Node, ...] = ()
 
 
 def node(name: str) -> Node:
@@ -253,116 +257,159 @@ def _profile_fields(side: str) -> tuple[Field, ...]:
     )
 
 
-PDOS: tuple[Pdo, ...] = (
-    Pdo(
-        "DRIVE_CMD",
-        0x181,
-        "controller",
-        ("drive_left", "drive_right"),
-        (
-            Field("target_velocity_left", 0x60FF, 0, "i32", 1.0, "counts/s", "drive_left"),
-            Field("target_velocity_right", 0x60FF, 0, "i32", 1.0, "counts/s", "drive_right"),
-        ),
-        "sync",
-        pdo_number={"controller": 1, "drive_left": 1, "drive_right": 1},
-    ),
-    *(
+def _pdos() -> tuple[Pdo, ...]:
+    """Every PDO of the plan, its COB-IDs from the installed node IDs (CiA 301's predefined
+    connection set: 0x180/0x280/0x380/0x480 + the producer's ID for TPDOs 1-4, 0x200/0x300 +
+    the consumer's for RPDOs 1-2)."""
+    return (
         Pdo(
-            f"DRIVE_FB_{s.upper()}",
-            0x180 + drive(s).node_id,
-            drive(s).name,
-            ("controller",),
+            "DRIVE_CMD",
+            0x180 + node("controller").node_id,
+            "controller",
+            ("drive_left", "drive_right"),
             (
-                Field(f"position_actual_{s}", 0x6064, 0, "i32", 1.0, "counts"),
-                Field(f"statusword_{s}", 0x6041, 0, "u16"),
+                Field("target_velocity_left", 0x60FF, 0, "i32", 1.0, "counts/s", "drive_left"),
+                Field("target_velocity_right", 0x60FF, 0, "i32", 1.0, "counts/s", "drive_right"),
             ),
             "sync",
-            pdo_number={drive(s).name: 1},
-        )
-        for s in ("left", "right")
-    ),
-    Pdo(
-        "LOADCELL",
-        0x180 + 0x1E,
-        "loadcell",
-        ("controller",),
-        (
-            Field("force_left", 0x7130, 1, "i16", FORCE_SCALE, "N"),
-            Field("force_right", 0x7130, 2, "i16", FORCE_SCALE, "N"),
+            pdo_number={"controller": 1, "drive_left": 1, "drive_right": 1},
         ),
-        "sync",
-        pdo_number={"loadcell": 1},
-    ),
-    *(
+        *(
+            Pdo(
+                f"DRIVE_FB_{s.upper()}",
+                0x180 + drive(s).node_id,
+                drive(s).name,
+                ("controller",),
+                (
+                    Field(f"position_actual_{s}", 0x6064, 0, "i32", 1.0, "counts"),
+                    Field(f"statusword_{s}", 0x6041, 0, "u16"),
+                ),
+                "sync",
+                pdo_number={drive(s).name: 1},
+            )
+            for s in ("left", "right")
+        ),
         Pdo(
-            f"IMU_{s.upper()}",
-            0x180 + imu(s).node_id,
-            imu(s).name,
+            "LOADCELL",
+            0x180 + node("loadcell").node_id,
+            "loadcell",
             ("controller",),
-            _imu_fields(s),
-            "event",
-            inhibit_ms=IMU_INHIBIT_MS,
-            event_rate_hz=IMU_RATE_HZ,  # one frame a sample: jitter moves frames, adds none
-            pdo_number={imu(s).name: 1},
-        )
-        for s in ("left", "right")
-    ),
-    *(
+            (
+                Field("force_left", 0x7130, 1, "i16", FORCE_SCALE, "N"),
+                Field("force_right", 0x7130, 2, "i16", FORCE_SCALE, "N"),
+            ),
+            "sync",
+            pdo_number={"loadcell": 1},
+        ),
+        *(
+            Pdo(
+                f"IMU_{s.upper()}",
+                0x180 + imu(s).node_id,
+                imu(s).name,
+                ("controller",),
+                _imu_fields(s),
+                "event",
+                inhibit_ms=IMU_INHIBIT_MS,
+                event_rate_hz=IMU_RATE_HZ,  # one frame a sample: jitter moves frames, adds none
+                pdo_number={imu(s).name: 1},
+            )
+            for s in ("left", "right")
+        ),
+        *(
+            Pdo(
+                f"DRIVE_CTRL_{s.upper()}",
+                0x300 + drive(s).node_id,
+                "controller",
+                (drive(s).name,),
+                (Field(f"controlword_{s}", 0x6040, 0, "u16"),),
+                "event",
+                inhibit_ms=CONTROLWORD_INHIBIT_MS,
+                pdo_number={drive(s).name: 2},
+            )
+            for s in ("left", "right")
+        ),
         Pdo(
-            f"DRIVE_CTRL_{s.upper()}",
-            0x300 + drive(s).node_id,
+            "TELEMETRY_LEFT",
+            0x280 + node("controller").node_id,
             "controller",
-            (drive(s).name,),
-            (Field(f"controlword_{s}", 0x6040, 0, "u16"),),
+            (),
+            _telemetry_fields("left"),
+            "sync",
+            every_n_sync=TELEMETRY_SYNC_DIVIDER,
+            pdo_number={"controller": 2},
+        ),
+        Pdo(
+            "TELEMETRY_RIGHT",
+            0x380 + node("controller").node_id,
+            "controller",
+            (),
+            _telemetry_fields("right"),
+            "sync",
+            every_n_sync=TELEMETRY_SYNC_DIVIDER,
+            pdo_number={"controller": 3},
+        ),
+        Pdo(
+            "PROFILE_LEFT",
+            0x480 + node("controller").node_id,
+            "controller",
+            (),
+            _profile_fields("left"),
             "event",
-            inhibit_ms=CONTROLWORD_INHIBIT_MS,
-            pdo_number={drive(s).name: 2},
-        )
-        for s in ("left", "right")
-    ),
-    Pdo(
-        "TELEMETRY_LEFT",
-        0x281,
-        "controller",
-        (),
-        _telemetry_fields("left"),
-        "sync",
-        every_n_sync=TELEMETRY_SYNC_DIVIDER,
-        pdo_number={"controller": 2},
-    ),
-    Pdo(
-        "TELEMETRY_RIGHT",
-        0x381,
-        "controller",
-        (),
-        _telemetry_fields("right"),
-        "sync",
-        every_n_sync=TELEMETRY_SYNC_DIVIDER,
-        pdo_number={"controller": 3},
-    ),
-    Pdo(
-        "PROFILE_LEFT",
-        0x481,
-        "controller",
-        (),
-        _profile_fields("left"),
-        "event",
-        inhibit_ms=PROFILE_MIN_INTERVAL_MS,
-        pdo_number={"controller": 4},
-    ),
-    Pdo(
-        "PROFILE_RIGHT",
-        0x482,
-        "controller",
-        (),
-        _profile_fields("right"),
-        "event",
-        inhibit_ms=PROFILE_MIN_INTERVAL_MS,
-        pdo_number={"controller": 5},
-    ),
-)
-PDO_BY_NAME = {p.name: p for p in PDOS}
-PDO_BY_COB = {p.cob_id: p for p in PDOS}
+            inhibit_ms=PROFILE_MIN_INTERVAL_MS,
+            pdo_number={"controller": 4},
+        ),
+        Pdo(
+            "PROFILE_RIGHT",
+            0x481 + node("controller").node_id,  # TPDO 5: past the predefined set, the next one
+            "controller",
+            (),
+            _profile_fields("right"),
+            "event",
+            inhibit_ms=PROFILE_MIN_INTERVAL_MS,
+            pdo_number={"controller": 5},
+        ),
+    )
+
+
+PDOS: tuple[Pdo, ...] = ()
+PDO_BY_NAME: dict[str, Pdo] = {}
+PDO_BY_COB: dict[int, Pdo] = {}
+
+
+def _install(node_ids: dict[str, int]) -> None:
+    global NODES, CONTROLLER, NODE_BY_NAME, NODE_BY_ID, SLAVES, PDOS, PDO_BY_NAME, PDO_BY_COB
+    NODES = tuple(
+        dataclasses.replace(n, node_id=node_ids.get(n.name, n.node_id)) for n in DEFAULT_NODES
+    )
+    CONTROLLER = NODES[0]
+    NODE_BY_NAME = {n.name: n for n in NODES}
+    NODE_BY_ID = {n.node_id: n for n in NODES}
+    SLAVES = tuple(n for n in NODES if n.kind != "controller")
+    PDOS = _pdos()
+    PDO_BY_NAME = {p.name: p for p in PDOS}
+    PDO_BY_COB = {p.cob_id: p for p in PDOS}
+
+
+def use_node_ids(node_ids: dict[str, int]) -> None:
+    """Install the plan with these node IDs (by node name; the others keep their default).
+    Called before anything opens the bus (``firmware_py.installation``): the master, the
+    emulators, the codecs, the DBC and the decoders read the plan as installed."""
+    unknown = node_ids.keys() - {n.name for n in DEFAULT_NODES}
+    if unknown:
+        raise ValueError(f"no such node in the plan: {', '.join(sorted(unknown))}")
+    ids = [node_ids.get(n.name, n.node_id) for n in DEFAULT_NODES]
+    if len(set(ids)) != len(ids) or not all(1 <= i <= 127 for i in ids):
+        raise ValueError(f"node IDs must be unique, 1-127: {ids}")
+    _install(node_ids)
+
+
+def installed_node_ids() -> dict[str, int]:
+    """The node IDs that differ from the plan's defaults (what ``use_node_ids`` was given)."""
+    return {
+        n.name: n.node_id
+        for n, d in zip(NODES, DEFAULT_NODES, strict=True)
+        if n.node_id != d.node_id
+    }
 
 
 def tpdos_of(node_name: str) -> list[Pdo]:
@@ -401,3 +448,6 @@ class DriveScaling:
 
     def mm(self, counts: float) -> float:
         return counts * self.mm_per_count
+
+
+_install({})

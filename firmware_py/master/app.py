@@ -18,19 +18,22 @@ import signal
 import tempfile
 import threading
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 import can
 import canopen
 import numpy as np
 
-from firmware_py.canbus import plan
+from firmware_py.canbus import busload, plan
 from firmware_py.canbus.session_record import DEFAULT_MAX_BYTES, RecordedBus
 from firmware_py.canbus.transport import close_bus, open_bus
 from firmware_py.core.exo import SIDES, ExoController
+from firmware_py.master import realtime as rt
 from firmware_py.master.boot import BootError, NetworkBoot
+from firmware_py.master.configuration import ConfigurationError
 from firmware_py.master.runtime import ControllerMaster
+from firmware_py.master.timing import report as timing_report
 from firmware_py.params import ControllerParams
 from firmware_py.replay import stride_json
 
@@ -46,10 +49,16 @@ class ControllerResult:
     unwritten: list[str] = dataclasses.field(default_factory=list)
 
 
-def boot_network(bus: can.BusABC, log: Callable[[str], None], realtime: bool = False) -> list[dict]:
+def boot_network(
+    bus: can.BusABC,
+    log: Callable[[str], None],
+    realtime: bool = False,
+    dcf_files: Mapping[str, str | Path] | None = None,
+) -> list[dict]:
     """The boot sequence, reading the bus in this thread as the run loop does after it (in
     real time with the master's heartbeat on the wall clock meanwhile)."""
-    reports = NetworkBoot(canopen.Network(bus), log=log, realtime=realtime).run()
+    network = canopen.Network(bus)
+    reports = NetworkBoot(network, log=log, realtime=realtime, dcf_files=dcf_files).run()
     return [dataclasses.asdict(r) for r in reports]
 
 
@@ -61,17 +70,25 @@ def control_session(
     scaling: plan.DriveScaling | None = None,
     log: Callable[[str], None] = print,
     started: Callable[[ControllerMaster], None] = lambda master: None,
+    sync: str = "python",
+    dcf_files: Mapping[str, str | Path] | None = None,
 ) -> tuple[ControllerMaster | None, ControllerResult]:
     """Boot the network on ``bus``, control for ``duration_s``, stop every node. The master
     (its trace and legs) is None when the boot failed. ``started`` is given the master once
-    it exists (a caller that may never see this return: a killed controller in one process)."""
+    it exists (a caller that may never see this return: a killed controller in one process).
+    ``sync``: in real time, who sends the SYNC (``ControllerMaster``)."""
     try:
-        boot = boot_network(bus, log, realtime)
-    except BootError as exc:
+        boot = boot_network(bus, log, realtime, dcf_files)
+    except (BootError, ConfigurationError) as exc:
         log(f"boot failed: {exc}")
         return None, ControllerResult(f"boot: {exc}", 0.0, {}, [])
     master = ControllerMaster(
-        bus, ExoController(params), scaling or plan.DriveScaling(), realtime=realtime, log=log
+        bus,
+        ExoController(params),
+        scaling or plan.DriveScaling(),
+        realtime=realtime,
+        log=log,
+        sync=sync,
     )
     started(master)
     try:
@@ -123,16 +140,32 @@ def run_controller(
     log: Callable[[str], None] = print,
     bus_log: Path | None = None,
     bus_log_max_bytes: int = DEFAULT_MAX_BYTES,
+    sync: str = "auto",
+    dcf_files: Mapping[str, str | Path] | None = None,
 ) -> ControllerResult:
     """The controller program: open the bus, run a session, write its log into ``out_dir``;
     with ``bus_log``, every frame it sends and receives into that candump file as it goes
-    (``firmware_py.canbus.session_record``, rotated at ``bus_log_max_bytes``)."""
+    (``firmware_py.canbus.session_record``, rotated at ``bus_log_max_bytes``). In real time
+    the process asks for its priority, locked memory and receive buffer first, and the SYNC
+    comes from the kernel where the bus has its timer (``sync``: auto, kernel or python);
+    the timing report ends the log."""
     bus = open_bus(can_spec)
     recorded = None
     if bus_log is not None:
         bus = recorded = RecordedBus(bus, bus_log, bus_log_max_bytes)
     try:
-        master, result = control_session(bus, params, duration_s, realtime, scaling, log)
+        source = "python"
+        if realtime:
+            for line in rt.prepare(bus, sum(f.frames_per_s for f in busload.frame_table())):
+                log(line)
+            chosen = rt.choose_sync(bus, sync)
+            log(chosen.line)
+            source = chosen.kind
+        master, result = control_session(
+            bus, params, duration_s, realtime, scaling, log, sync=source, dcf_files=dcf_files
+        )
+        if realtime:
+            log(timing_report(result.timing))
         if out_dir is not None and master is not None:
             result.unwritten = write_outputs(out_dir, master, result)
     finally:

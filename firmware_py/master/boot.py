@@ -4,15 +4,18 @@ Every step has a bounded wait and fails with a ``BootError`` that names the node
 wrong, so that an operator at the bench knows which cable to check. The order:
 
 1. NMT *reset node* to all, then the boot-up frame of every node of the plan;
-2. identity (0x1018): vendor, product code and major revision of every node against the plan;
-3. PDOs by SDO (CiA 301: invalidate, clear the mapping, write entries, set the count, validate),
-   every PDO not in the plan invalidated, so nothing unplanned reaches the bus;
-4. heartbeat: producer time (0x1017) on every node, and on the drives a consumer of the
-   controller's heartbeat (0x1016), so a drive faults by itself if the controller dies;
-5. CiA 402 on each drive, by SDO: on a lost connection disable voltage (0x6007 = 2), on a
-   fault disable the drive at once (0x605E = 0), profile velocity mode (0x6060 = 3), zero
-   target, ramps, then Shutdown, Switch on, Enable operation, each checked on the statusword;
-6. NMT start. The SYNC is the caller's: it also carries time in lock-step.
+2. identity (0x1018): vendor, product code and major revision of every node against its DCF
+   (and the serial number where the file pins one);
+3. the configuration of each node from its DCF (``firmware_py.master.configuration``):
+   canopen's ``load_configuration`` writes the PDOs (CiA 301: invalidate, clear the mapping,
+   write entries, set the count, validate; every PDO not in the plan left invalid), the
+   heartbeat producer (0x1017) and, on the drives, the consumer of the controller's heartbeat
+   (0x1016) and the CiA 402 objects of the safe state (a lost controller: quick stop with the
+   drive function disabled, the motor free; a fault: the drive disabled at once), the mode,
+   ramps and velocity limit; then every value written is read back;
+4. CiA 402 power-up of each drive: Shutdown, Switch on, Enable operation, each checked on the
+   statusword, and the mode display;
+5. NMT start. The SYNC is the caller's: it also carries time in lock-step.
 
 No thread reads the bus for it: every wait reads the bus in the caller's thread
 (``firmware_py.master.polling``).
@@ -22,42 +25,22 @@ from __future__ import annotations
 
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import canopen
-from canopen.objectdictionary import ObjectDictionary
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
 from firmware_py.canbus import cia402, plan
 from firmware_py.canbus.cia402 import Command, State
+from firmware_py.master import configuration
 from firmware_py.master.polling import BusPump, PolledRemoteNode
 
 BOOTUP_TIMEOUT_S = 5.0
 STATE_TIMEOUT_S = 1.0
 STATE_POLL_S = 0.002  # between two reads of a drive's statusword
-PROFILE_ACCELERATION = 2_000_000_000  # counts/s^2 (~930 m/s^2): the velocity loop, not a ramp
-QUICK_STOP_DECELERATION = 20_000_000
 MASTER_NMT_STATE = 0x05  # the controller's heartbeat shows Operational
-ABORT_CONNECTION_DISABLE_VOLTAGE = 2  # CiA 402 0x6007
-FAULT_REACTION_DISABLE_DRIVE = 0  # CiA 402 0x605E
-
-
-#: (index, struct format, value) of every drive's CiA 402 configuration, in write order
-DRIVE_CONFIGURATION: tuple[tuple[int, str, int], ...] = (
-    # a drive that loses the controller (its heartbeat, or its own bus-off) frees its motor at
-    # once: for a cable, the slack state (Elmo's default, 1, goes through the fault
-    # reaction's deceleration, still pulling)
-    (0x6007, "<h", ABORT_CONNECTION_DISABLE_VOLTAGE),
-    # and a drive that faults frees it at once too, rather than stopping the motor on a ramp
-    # first (Elmo's default, 2: the quick-stop ramp, pulling all the while)
-    (0x605E, "<h", FAULT_REACTION_DISABLE_DRIVE),
-    (0x6060, "<b", cia402.PROFILE_VELOCITY_MODE),
-    (0x60FF, "<i", 0),
-    (0x6083, "<I", PROFILE_ACCELERATION),
-    (0x6084, "<I", PROFILE_ACCELERATION),
-    (0x6085, "<I", QUICK_STOP_DECELERATION),
-)
 
 
 class BootError(RuntimeError):
@@ -84,18 +67,30 @@ class NetworkBoot:
     def __init__(
         self,
         network: canopen.Network,
-        nodes: tuple[plan.Node, ...] = plan.SLAVES,
+        nodes: tuple[plan.Node, ...] | None = None,
         log: Callable[[str], None] = lambda _: None,
         realtime: bool = False,
+        dcf_files: Mapping[str, str | Path] | None = None,
     ) -> None:
+        """``dcf_files``: node name -> its DCF, where not the project's own. Every file is
+        read and held to the bus plan here, before anything goes on the bus: a
+        ``ConfigurationError`` names the file and what differs."""
         self.network = network
-        self.nodes = nodes
+        self.nodes = nodes = plan.SLAVES if nodes is None else nodes
         self.log = log
+        self.dcf_files = dict(dcf_files or {})
+        self.dcf = {n.name: configuration.load_dcf(n, self.dcf_files.get(n.name)) for n in nodes}
+        for n in nodes:
+            if problems := configuration.plan_mismatches(self.dcf[n.name], n):
+                raise configuration.ConfigurationError(
+                    f"{n.name}: {self.dcf_file(n)} differs from the bus plan: "
+                    + "; ".join(problems)
+                )
         heartbeat_s = plan.heartbeat_ms(plan.CONTROLLER) / 1000.0 if realtime else None
         self.pump = BusPump(network, self.send_heartbeat, heartbeat_s)
         self.remote: dict[str, canopen.RemoteNode] = {}
         for n in nodes:
-            remote = PolledRemoteNode(n.node_id, ObjectDictionary(), self.pump)
+            remote = PolledRemoteNode(n.node_id, self.dcf[n.name], self.pump)
             remote.sdo.RESPONSE_TIMEOUT = 0.5
             remote.sdo.MAX_RETRIES = 2
             network.add_node(remote)
@@ -103,6 +98,9 @@ class NetworkBoot:
         self._bootups: set[int] = set()
         for n in nodes:
             network.subscribe(0x700 + n.node_id, self._on_heartbeat)
+
+    def dcf_file(self, n: plan.Node) -> str:
+        return configuration.dcf_path(n, self.dcf_files.get(n.name)).name
 
     def _on_heartbeat(self, can_id: int, data: bytes, timestamp: float) -> None:
         if data and data[0] == 0:
@@ -131,10 +129,32 @@ class NetworkBoot:
         return reports
 
     def configure_node(self, n: plan.Node) -> None:
-        """PDOs and heartbeat, written and read back (the drives' CiA 402 objects come with
-        their power-up, ``configure_drive``)."""
-        self.configure_pdos(n)
-        self.configure_heartbeat(n)
+        """The node's DCF downloaded (canopen's ``load_configuration``), then every value it
+        wrote read back: a refused write, or one that reads back otherwise, stops the boot
+        with the object and both values."""
+        od = self.dcf[n.name]
+        try:
+            writes = configuration.download(self.remote[n.name])
+        except configuration.DownloadFailed as failed:
+            w, cause = failed.write, failed.cause
+            what = (
+                f"0x{w.index:04X}:{w.subindex} = "
+                f"{configuration.describe(od, w.index, w.subindex, w.data)}"
+                if w is not None
+                else "the first write"
+            )
+            verb = "did not answer" if isinstance(cause, SdoCommunicationError) else "refused"
+            raise BootError(f"{_label(n)} {verb} {what} of its DCF: {cause}") from None
+        final = configuration.final_values(writes)
+        for (index, sub), written in final.items():
+            read = self._upload(n, index, sub)[: len(written)]
+            if read != written:
+                shown = configuration.describe(od, index, sub, written)
+                got = configuration.describe(od, index, sub, read)
+                raise BootError(
+                    f"{_label(n)}: 0x{index:04X}:{sub} written {shown}, read back {got}"
+                )
+        self.log(f"{_label(n)}: {len(final)} objects of its DCF written and read back")
 
     def disable_drives(self, drives: list[plan.Node]) -> None:
         """After a failed boot: every drive to Switch on disabled (Disable voltage), its motor
@@ -163,73 +183,34 @@ class NetworkBoot:
     def check_identity(self, n: plan.Node) -> NodeReport:
         values = [self._u32(n, 0x1018, s) for s in (1, 2, 3, 4)]
         vendor, product, revision, serial = values
-        if (vendor, product) != (n.vendor_id, n.product_code):
+        want = configuration.identity(self.dcf[n.name])
+        if (vendor, product) != (want.vendor_id, want.product_code):
             raise BootError(
-                f"{_label(n)} is vendor 0x{vendor:08X} product 0x{product:08X}; the plan "
-                f"expects vendor 0x{n.vendor_id:08X} product 0x{n.product_code:08X}"
+                f"{_label(n)} is vendor 0x{vendor:08X} product 0x{product:08X}; its DCF "
+                f"expects vendor 0x{want.vendor_id:08X} product 0x{want.product_code:08X}"
             )
         # CiA 301 0x1018:3: the upper 16 bits are the major revision (the CANopen behaviour:
         # objects, PDOs), the lower the minor (fixes without a change of behaviour)
-        if revision >> 16 != n.revision >> 16:
+        if revision >> 16 != want.revision >> 16:
             raise BootError(
-                f"{_label(n)} is revision 0x{revision:08X}; the plan expects major revision "
-                f"0x{n.revision >> 16:04X} (0x{n.revision:08X}): its CANopen behaviour may differ"
+                f"{_label(n)} is revision 0x{revision:08X}; its DCF expects major revision "
+                f"0x{want.revision >> 16:04X} (0x{want.revision:08X}): its CANopen behaviour "
+                "may differ"
             )
-        minor = "" if revision == n.revision else f" (the plan's 0x{n.revision:08X}: minor only)"
+        if want.serial is not None and serial != want.serial:
+            raise BootError(f"{_label(n)} is serial {serial}; its DCF pins serial {want.serial}")
+        minor = (
+            "" if revision == want.revision else f" (its DCF's 0x{want.revision:08X}: minor only)"
+        )
         self.log(
             f"{_label(n)}: vendor 0x{vendor:X} product 0x{product:X} revision 0x{revision:X}"
             f"{minor} serial {serial}"
         )
         return NodeReport(n.name, n.node_id, vendor, product, revision, serial)
 
-    # -- 3. PDOs ------------------------------------------------------------------------------
-    def configure_pdos(self, n: plan.Node) -> None:
-        used_r = {p.pdo_number[n.name]: p for p in plan.rpdos_of(n.name)}
-        used_t = {p.pdo_number[n.name]: p for p in plan.tpdos_of(n.name)}
-        for comm, mapping, used in ((0x1400, 0x1600, used_r), (0x1800, 0x1A00, used_t)):
-            for number in range(1, 513):
-                index = comm + number - 1
-                cob = self._probe_u32(n, index, 1)
-                if cob is None:
-                    break  # no such PDO on this device
-                pdo = used.get(number)
-                self._download(n, index, 1, struct.pack("<I", (cob | 0x80000000)))
-                if pdo is None:
-                    continue
-                self._download(n, index, 2, bytes([pdo.transmission_type]))
-                if comm == 0x1800 and pdo.inhibit_ms:
-                    self._download(n, index, 3, struct.pack("<H", round(pdo.inhibit_ms * 10)))
-                entries = pdo.mapping_for(n.name)
-                self._download(n, mapping + number - 1, 0, b"\0")
-                for sub, (obj, objsub, bits) in enumerate(entries, start=1):
-                    raw = (obj << 16) | (objsub << 8) | bits
-                    self._download(n, mapping + number - 1, sub, struct.pack("<I", raw))
-                self._download(n, mapping + number - 1, 0, bytes([len(entries)]))
-                self._download(n, index, 1, struct.pack("<I", pdo.cob_id))
-                self._verify(n, mapping + number - 1, 0, len(entries))
-                self._verify(n, index, 1, pdo.cob_id)
-        self.log(f"{_label(n)}: {len(used_r)} RPDO, {len(used_t)} TPDO configured and read back")
-
-    # -- 4. heartbeat -------------------------------------------------------------------------
-    def configure_heartbeat(self, n: plan.Node) -> None:
-        self._download(n, 0x1017, 0, struct.pack("<H", plan.heartbeat_ms(n)))
-        if n.kind == "drive":
-            consumer = (plan.CONTROLLER.node_id << 16) | plan.heartbeat_consumer_ms(plan.CONTROLLER)
-            self._download(n, 0x1016, 1, struct.pack("<I", consumer))
-
-    # -- 5. CiA 402 ---------------------------------------------------------------------------
+    # -- 4. CiA 402 ---------------------------------------------------------------------------
     def power_up_drive(self, n: plan.Node) -> None:
-        self.configure_drive(n)
         self.enable_drive(n)
-
-    def configure_drive(self, n: plan.Node) -> None:
-        """The CiA 402 objects the controller relies on, written and read back; the drive is
-        left in whatever state it is (``enable_drive`` powers it)."""
-        for index, fmt, value in DRIVE_CONFIGURATION:
-            self._download(n, index, 0, struct.pack(fmt, value))
-            read = struct.unpack(fmt, self._upload(n, index, 0)[: struct.calcsize(fmt)])[0]
-            if read != value:
-                raise BootError(f"{_label(n)}: 0x{index:04X} written {value}, read back {read}")
 
     def enable_drive(self, n: plan.Node) -> None:
         """Fault reset where needed, then Shutdown, Switch on, Enable operation, each checked
@@ -291,27 +272,6 @@ class NetworkBoot:
             raise BootError(f"{_label(n)} did not answer SDO 0x{index:04X}:{sub}: {exc}") from None
         except SdoAbortedError as exc:
             raise BootError(f"{_label(n)} refused SDO write 0x{index:04X}:{sub}: {exc}") from None
-
-    def _verify(self, n: plan.Node, index: int, sub: int, written: int) -> None:
-        """Read back what a write set: a node that accepted it but holds another value (a
-        write it silently clipped or ignored) stops the boot with both values."""
-        read = self._u32(n, index, sub)
-        if read != written:
-            raise BootError(
-                f"{_label(n)}: 0x{index:04X}:{sub} written 0x{written:X}, read back 0x{read:X}"
-            )
-
-    def _probe_u32(self, n: plan.Node, index: int, sub: int) -> int | None:
-        """The value, or None when the object does not exist (abort 0x06020000)."""
-        try:
-            raw = self.remote[n.name].sdo.upload(index, sub)
-        except SdoAbortedError as exc:
-            if exc.code == 0x06020000:
-                return None
-            raise BootError(f"{_label(n)} aborted SDO read 0x{index:04X}:{sub}: {exc}") from None
-        except SdoCommunicationError as exc:
-            raise BootError(f"{_label(n)} did not answer SDO 0x{index:04X}:{sub}: {exc}") from None
-        return int.from_bytes(raw[:4].ljust(4, b"\0"), "little")
 
     def _u32(self, n: plan.Node, index: int, sub: int) -> int:
         return int.from_bytes(self._upload(n, index, sub)[:4].ljust(4, b"\0"), "little")

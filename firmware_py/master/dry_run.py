@@ -2,8 +2,8 @@
 
 The boot as a run does it, short of powering a motor (``firmware_py.master.boot``): NMT reset
 and every boot-up, each node's identity (0x1018: vendor, product, revision, serial) against
-the plan, its PDOs and heartbeat configured and read back, the drives' CiA 402 configuration
-written and read back. Then NMT start with the drives left in Switch on disabled, SYNC for a
+its DCF, and its DCF downloaded and every value read back (PDOs, heartbeats, the drives' CiA
+402 objects). Then NMT start with the drives left in Switch on disabled, SYNC for a
 few seconds with the controller's heartbeat on its period, and each node's PDOs and heartbeat
 counted against the plan's rates; then each node's error history (0x1003) read, and NMT
 Stopped. One row per node; the check passes only if every row does. No controlword is ever
@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import can
 import canopen
@@ -50,12 +51,15 @@ class NodeCheck:
 
 
 def dry_run_on(
-    can_spec: str | None, realtime: bool = False, log: Callable[[str], None] = print
+    can_spec: str | None,
+    realtime: bool = False,
+    log: Callable[[str], None] = print,
+    dcf_files: Mapping[str, str | Path] | None = None,
 ) -> list[NodeCheck]:
     """The dry run as a program: open the bus, check the network, close the bus."""
     bus = open_bus(can_spec)
     try:
-        return dry_run(canopen.Network(bus), log, realtime)
+        return dry_run(canopen.Network(bus), log, realtime, dcf_files=dcf_files)
     finally:
         close_bus(bus)
 
@@ -65,9 +69,11 @@ def dry_run(
     log: Callable[[str], None] = print,
     realtime: bool = False,
     observe_s: float = OBSERVE_S,
+    dcf_files: Mapping[str, str | Path] | None = None,
 ) -> list[NodeCheck]:
-    """Boot up to the drives' enabling, observe the running network, report every node."""
-    boot = NetworkBoot(network, log=log, realtime=realtime)
+    """Boot up to the drives' enabling, observe the running network, report every node.
+    A DCF that cannot configure its node raises ``ConfigurationError`` before any frame."""
+    boot = NetworkBoot(network, log=log, realtime=realtime, dcf_files=dcf_files)
     checks = {n.name: NodeCheck(n.name, n.node_id) for n in plan.SLAVES}
     boot.send_heartbeat()
     try:
@@ -96,9 +102,7 @@ def _configure(boot: NetworkBoot, n: plan.Node, check: NodeCheck) -> None:
             f"serial {report.serial}"
         )
         boot.configure_node(n)
-        if n.kind == "drive":
-            boot.configure_drive(n)
-        check.configuration = "written, read back"
+        check.configuration = f"{boot.dcf_file(n)} written, read back"
     except BootError as exc:
         check.problems.append(str(exc))
         if check.configuration == "-":

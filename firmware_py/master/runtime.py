@@ -22,10 +22,8 @@ from __future__ import annotations
 import struct
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import can
-import numpy as np
 from canopen.emcy import EmcyError
 
 from firmware_py.canbus import cia402, plan
@@ -39,13 +37,10 @@ from firmware_py.core.leg import HOLD_BEFORE_CALIBRATION, DriveFeedback, LegComm
 from firmware_py.core.stall import StallMonitor
 from firmware_py.core.supervisor import Mode
 from firmware_py.core.zeroing import StandingZeroing
+from firmware_py.master.timing import MISSED_PERIOD_FACTOR, TimingStats
 from firmware_py.master.trace import CycleTrace
 
 MODE_CODES = {m: i for i, m in enumerate(Mode)}
-# each node's heartbeat consumer time, in SYNCs (integers: float seconds drift by a period)
-HEARTBEAT_TIMEOUT_SYNCS = {
-    n.node_id: plan.heartbeat_consumer_ms(n) * plan.CONTROL_RATE_HZ // 1000 for n in plan.SLAVES
-}
 CONTROLLER_HEARTBEAT_SYNCS = plan.heartbeat_ms(plan.CONTROLLER) * plan.CONTROL_RATE_HZ // 1000
 LOCKSTEP_DEADLINE_S = 2.0  # wall clock allowed for a cycle's TPDOs in lock-step
 REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 ms) is a fault
@@ -54,6 +49,9 @@ REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 
 # control step takes ~0.15 ms) for the command to reach the drives before the next SYNC. Over
 # the local hub on 2 cores, 0.6 ms left 19 % of the cycles on stale feedback, 0.75 ms 5 %.
 REALTIME_FEEDBACK_WAIT_S = 0.00075
+# kernel-timed SYNC: a SYNC not seen for this long means the broadcast manager stopped (or the
+# bus did): the run trips as on any lost node
+KERNEL_SYNC_TIMEOUT_S = 0.05
 # at the end of a run: SYNCs until every drive's statusword has shown its motor unpowered and
 # both load cells the cable slack for this many in a row; after a trip: SAFE_STATE_MAX_S of
 # SYNCs: a drive that went silent is stopped by its own reaction (0x6007, its heartbeat
@@ -74,26 +72,6 @@ SLACK_FORCE_N = 5.0
 UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.FAULT)
 
 
-@dataclass
-class TimingStats:
-    periods_s: list[float] = field(default_factory=list)
-    missed: int = 0
-    stale_feedback: int = 0  # cycles computed on an older TPDO than their SYNC's
-
-    def summary(self) -> dict:
-        if not self.periods_s:
-            return {"cycles": 0}
-        p = np.asarray(self.periods_s) * 1e6
-        return {
-            "cycles": len(p) + 1,
-            "period_median_us": float(np.median(p)),
-            "period_p99_us": float(np.percentile(p, 99)),
-            "jitter_us": float(np.std(p)),
-            "missed_deadlines": self.missed,
-            "stale_feedback_cycles": self.stale_feedback,
-        }
-
-
 class ControllerMaster:
     """Boots the network, then runs the bilateral controller SYNC by SYNC."""
 
@@ -104,7 +82,11 @@ class ControllerMaster:
         scaling: plan.DriveScaling,
         realtime: bool = False,
         log: Callable[[str], None] = lambda _: None,
+        sync: str = "python",
     ) -> None:
+        """``sync``: in real time, ``"python"`` (the master sends each SYNC on its clock) or
+        ``"kernel"`` (SocketCAN's broadcast manager sends them, ``send_periodic``; each cycle
+        starts when its SYNC comes back). Lock-step always sends its own: it is the clock."""
         self.bus = bus
         self.exo = exo
         self.scaling = scaling
@@ -114,13 +96,24 @@ class ControllerMaster:
         self.sync_count = 0
         self.t = 0.0
         self.trace = CycleTrace()
-        self.timing = TimingStats()
+        self.kernel_sync = realtime and sync == "kernel"
+        self.timing = TimingStats(sync_source="kernel" if self.kernel_sync else "python")
+        self._sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None
+        self._syncs_pending = 0  # kernel SYNCs seen, not yet begun as a cycle
+        self._last_sync_stamp: float | None = None
+        self._sync_seen_at = 0.0  # perf_counter when the cycle's SYNC went out or came in
         self.loop_wall_s = 0.0
         self.fault_reason: str | None = None
         self.zeroing = StandingZeroing(dict(plan.IMU_MOUNTING_SIGN))
         self._feedback_raw: dict[int, bytes] = {}
         self._last_seen: dict[int, int] = {}
         self._heartbeat_seen: dict[int, int] = {}  # node id -> the SYNC count it was seen at
+        # each node's heartbeat consumer time, in SYNCs (integers: float seconds drift by a
+        # period), by the installed plan's node IDs
+        self._heartbeat_timeout = {
+            n.node_id: plan.heartbeat_consumer_ms(n) * plan.CONTROL_RATE_HZ // 1000
+            for n in plan.SLAVES
+        }
         self._controlword = {s: int(Command.ENABLE_OPERATION) for s in SIDES}
         # each drive's last position (mm), the SYNC it answered, and the speed derived from it
         self._position: dict[str, tuple[float, int] | None] = {s: None for s in SIDES}
@@ -176,6 +169,18 @@ class ControllerMaster:
             self._on_heartbeat(cob - 0x700, data)
         elif 0x081 <= cob <= 0x0FF:
             self._on_emcy(cob - 0x080, data)
+        elif cob == plan.SYNC_COB_ID:  # the kernel's SYNC, back on the master's socket
+            self._on_sync_frame(msg.timestamp)
+
+    def _on_sync_frame(self, stamp: float) -> None:
+        """A kernel-timed SYNC: its period from the kernel's receive time stamps."""
+        if self._last_sync_stamp is not None:
+            period = stamp - self._last_sync_stamp
+            self.timing.periods_s.append(period)
+            if period > MISSED_PERIOD_FACTOR * self.dt:
+                self.timing.missed += 1
+        self._last_sync_stamp = stamp
+        self._syncs_pending += 1
 
     def _wrong_length(self, cob: int, length: int) -> None:
         """A PDO of another length than its mapping: not processed (CiA 301 has the consumer
@@ -262,29 +267,77 @@ class ControllerMaster:
         start = time.perf_counter()
         previous = None
         after_trip = safe_for = 0
-        while self.t < max_seconds:
-            if self._stop_request is not None and self.fault_reason is None:
-                self.trip(self._stop_request)
-            if self.realtime:
-                previous = self._wait_wall_clock(start, previous)
-            self.sync_count += 1  # frames from here on answer this SYNC
-            self.t = self.sync_count * self.dt
-            self.bus.send(self._sync_msg)
+        if self.kernel_sync:
+            self._start_kernel_sync()
+        try:
+            while self.t < max_seconds:
+                if self._stop_request is not None and self.fault_reason is None:
+                    self.trip(self._stop_request)
+                if self.kernel_sync:
+                    self.sync_count += self._wait_kernel_sync()  # SYNCs passed meanwhile
+                elif self.realtime:
+                    previous = self._wait_wall_clock(start, previous)
+                self.sync_count += 1  # frames from here on answer this SYNC
+                self.t = self.sync_count * self.dt
+                if not self.kernel_sync:
+                    self.bus.send(self._sync_msg)
+                self._cycle()
+                if self.fault_reason is not None or self.exo.done:
+                    after_trip += 1
+                    # a normal end trusts the load cells to confirm the slack cable; after a
+                    # fault no sensor is trusted (an open load cell reads a slack cable): the
+                    # safe state is kept for SAFE_STATE_MAX_S
+                    confirmed = not self.tripped and self._safe_confirmed()
+                    safe_for = safe_for + 1 if confirmed else 0
+                    if safe_for >= SAFE_STATE_SYNCS or after_trip * self.dt >= SAFE_STATE_MAX_S:
+                        break
+                elif should_stop(self):
+                    self.exo.request_shutdown()
+        finally:
+            self._stop_kernel_sync()
+        self.loop_wall_s = time.perf_counter() - start
+
+    def _cycle(self) -> None:
+        if not self.realtime:
             self._collect()
             self._supervise()
             self._control()
-            if self.fault_reason is not None or self.exo.done:
-                after_trip += 1
-                # a normal end trusts the load cells to confirm the slack cable; after a fault
-                # no sensor is trusted (an open load cell reads a slack cable): the safe state
-                # is kept for SAFE_STATE_MAX_S
-                confirmed = not self.tripped and self._safe_confirmed()
-                safe_for = safe_for + 1 if confirmed else 0
-                if safe_for >= SAFE_STATE_SYNCS or after_trip * self.dt >= SAFE_STATE_MAX_S:
-                    break
-            elif should_stop(self):
-                self.exo.request_shutdown()
-        self.loop_wall_s = time.perf_counter() - start
+            return
+        self._collect()
+        fed = time.perf_counter()
+        self._supervise()
+        self._control()
+        self.timing.cycle(self.sync_count, self._sync_seen_at, fed, time.perf_counter())
+
+    def _start_kernel_sync(self) -> None:
+        """The broadcast manager sends the SYNC from here on, on the kernel's timer."""
+        self._sync_task = self.bus.send_periodic(self._sync_msg, self.dt, store_task=False)
+
+    def _stop_kernel_sync(self) -> None:
+        task, self._sync_task = self._sync_task, None
+        if task is not None:
+            task.stop()
+
+    def _wait_kernel_sync(self) -> int:
+        """Read the bus until the next kernel SYNC; returns how many more came meanwhile (the
+        cycles this master missed: the bus's count is kept, the nodes counted them too)."""
+        deadline = time.perf_counter() + KERNEL_SYNC_TIMEOUT_S
+        while not self._syncs_pending:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0.0:
+                # the safe state still needs SYNCs (the command RPDO is synchronous): the
+                # master sends its own from here on
+                self._stop_kernel_sync()
+                self.kernel_sync = False
+                wait_ms = KERNEL_SYNC_TIMEOUT_S * 1e3
+                self.trip(f"no SYNC from the kernel's timer for {wait_ms:.0f} ms")
+                return 0
+            msg = self.bus.recv(remaining)
+            if msg is not None:
+                self._receive(msg)
+        self._sync_seen_at = time.perf_counter()
+        passed, self._syncs_pending = self._syncs_pending - 1, 0
+        return passed
 
     def _wait_wall_clock(self, start: float, previous: float | None) -> float:
         """Wait for the next SYNC time reading the bus: frames are taken as they come and the
@@ -294,10 +347,10 @@ class ControllerMaster:
             msg = self.bus.recv(remaining)
             if msg is not None:
                 self._receive(msg)
-        now = time.perf_counter()
+        now = self._sync_seen_at = time.perf_counter()
         if previous is not None:
             self.timing.periods_s.append(now - previous)
-            if now - previous > 1.5 * self.dt:
+            if now - previous > MISSED_PERIOD_FACTOR * self.dt:
                 self.timing.missed += 1
         return now
 
@@ -333,16 +386,19 @@ class ControllerMaster:
             receive(msg)
 
     def _collect_realtime(self) -> None:
+        """Up to REALTIME_FEEDBACK_WAIT_S for this SYNC's TPDOs, then what is queued. With the
+        kernel's SYNC, reading stops at the next SYNC: the frames after it answer that one."""
         deadline = time.perf_counter() + REALTIME_FEEDBACK_WAIT_S
-        while not self._feedback_fresh():
+        while not self._feedback_fresh() and not self._syncs_pending:
             remaining = deadline - time.perf_counter()
             if remaining <= 0.0:
-                self.timing.stale_feedback += 1
                 break
             msg = self.bus.recv(remaining)
             if msg is not None:
                 self._receive(msg)
-        while (msg := self.bus.recv(0.0)) is not None:
+        if not self._feedback_fresh():
+            self.timing.stale_feedback += 1
+        while not self._syncs_pending and (msg := self.bus.recv(0.0)) is not None:
             self._receive(msg)
 
     def _safe_confirmed(self) -> bool:
@@ -396,11 +452,11 @@ class ControllerMaster:
         for n in plan.SLAVES:
             seen = self._heartbeat_seen.setdefault(n.node_id, self.sync_count)
             silent = self.sync_count - seen
-            if silent > HEARTBEAT_TIMEOUT_SYNCS[n.node_id]:
+            if silent > self._heartbeat_timeout[n.node_id]:
                 lost_ms = 1000 * silent * self.dt
                 self.trip(f"{_label(n.node_id)} heartbeat lost for {lost_ms:.0f} ms", (n.node_id,))
                 return True
-            deadlines.append(seen + HEARTBEAT_TIMEOUT_SYNCS[n.node_id])
+            deadlines.append(seen + self._heartbeat_timeout[n.node_id])
         # a heartbeat received meanwhile only moves a deadline later: checking early is safe
         self._next_heartbeat_check = min(deadlines) + 1
         return False

@@ -6,8 +6,10 @@ The device side of CiA 402:
 * the full state machine (``firmware_py.canbus.cia402``), stepped on every controlword write,
   whether by SDO or by RPDO, with fault reset on the rising edge of bit 7;
 * profile velocity mode (0x6060 = 3): the target velocity (0x60FF) is followed through the
-  profile acceleration and deceleration (0x6083, 0x6084); a quick stop decelerates at 0x6085 and,
-  with quick-stop option code 0-3 (0x605A), ends in Switch on disabled;
+  profile acceleration and deceleration (0x6083, 0x6084), limited to the max profile velocity
+  (0x607F, in the units of 0x60FF); a quick stop with quick-stop option code 0 (0x605A:
+  "disable drive function") frees the motor at once, with 1-3 it decelerates at 0x6085 first,
+  and both end in Switch on disabled;
 * faults (an injected one, or a lost heartbeat of the master) go through Fault reaction active
   (the motor is stopped at the quick-stop deceleration) into Fault, with 0x603F, the EMCY and
   the 0x1003 history set;
@@ -46,6 +48,8 @@ SUPPORTED_MODES = (cia402.PROFILE_VELOCITY_MODE,)
 #: 0x606D velocity window, 0x606E its time (ms), 0x606F velocity threshold, 0x6070 its time
 VELOCITY_WINDOW_OBJECTS = (0x606D, 0x606E, 0x606F, 0x6070)  # 0x6060 values this emulator runs
 QUICK_STOP_OPTIONS = range(9)  # 0x605A: CiA 402 defines 0-8
+QUICK_STOP_DISABLE_DRIVE = 0  # 0x605A = 0: the power stage off at once, no ramp
+MAX_PROFILE_VELOCITY = 0x607F
 
 
 class CablePort(Protocol):
@@ -61,7 +65,9 @@ class CablePort(Protocol):
 class DriveEmulator(EmulatedNode):
     # controlword, modes of operation, max current, motor rated current, velocity window and
     # threshold with their times
-    WATCHED_OBJECTS = frozenset({0x6040, 0x6060, 0x6073, 0x6075, *VELOCITY_WINDOW_OBJECTS})
+    WATCHED_OBJECTS = frozenset(
+        {0x6040, 0x6060, 0x6073, 0x6075, MAX_PROFILE_VELOCITY, *VELOCITY_WINDOW_OBJECTS}
+    )
 
     def __init__(
         self,
@@ -93,6 +99,7 @@ class DriveEmulator(EmulatedNode):
         self._velocity_bits = (False, False)
         self._mode = 0
         self._windows = (0, 0, 0, 0)
+        self._max_velocity = float("inf")  # 0x607F, counts/s, read once per write
         self.device_reset(application=True)
 
     # -- dictionary -----------------------------------------------------------------------------
@@ -111,6 +118,7 @@ class DriveEmulator(EmulatedNode):
             self._update_current_limit()
             self._mode = self.mode  # the dictionary's values again, read once
             self._load_velocity_windows()
+            self._load_max_velocity()
             self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
 
@@ -127,6 +135,8 @@ class DriveEmulator(EmulatedNode):
         if index == 0x6040:
             word = int.from_bytes(data, "little")
             new = cia402.next_state(self.state, word, self._controlword, self._quick_stop_option)
+            if new is State.QUICK_STOP_ACTIVE and self.state is not new:
+                new = self._quick_stop_state()
             if self.state is State.FAULT and new is not State.FAULT:
                 self.clear_errors()
                 self._store(0x603F, 0, b"\0\0")
@@ -138,12 +148,26 @@ class DriveEmulator(EmulatedNode):
             self._mode = self.mode
         elif index in VELOCITY_WINDOW_OBJECTS:
             self._load_velocity_windows()
+        elif index == MAX_PROFILE_VELOCITY:
+            self._load_max_velocity()
         else:
             self._update_current_limit()
 
     def _load_velocity_windows(self) -> None:
         """0x606D-0x6070 as numbers, read once per write rather than every cycle."""
         self._windows = tuple(self._u16(index, 0) for index in VELOCITY_WINDOW_OBJECTS)
+
+    def _load_max_velocity(self) -> None:
+        if self._has(MAX_PROFILE_VELOCITY, 0):
+            self._max_velocity = float(self._u32(MAX_PROFILE_VELOCITY, 0))
+
+    def _quick_stop_state(self) -> State:
+        """Where a quick stop goes (transition 11, or 12 at once): with option code 0 the drive
+        function is disabled, the motor free without a ramp; otherwise Quick stop active."""
+        if self._quick_stop_option == QUICK_STOP_DISABLE_DRIVE:
+            self.velocity_demand = 0.0
+            return State.SWITCH_ON_DISABLED
+        return State.QUICK_STOP_ACTIVE
 
     def _update_current_limit(self) -> None:
         """CiA 402: 0x6073 is the largest current, per mille of the rated current 0x6075."""
@@ -201,7 +225,7 @@ class DriveEmulator(EmulatedNode):
         elif option == ABORT_DISABLE_VOLTAGE and self.state in POWERED:
             self._set_state(State.SWITCH_ON_DISABLED)
         elif option == ABORT_QUICK_STOP and self.state is State.OPERATION_ENABLED:
-            self._set_state(State.QUICK_STOP_ACTIVE)
+            self._set_state(self._quick_stop_state())
 
     # -- motion ---------------------------------------------------------------------------------
     def device_step(self, t: float) -> None:
@@ -245,7 +269,9 @@ class DriveEmulator(EmulatedNode):
 
     def _target_velocity(self) -> float:
         if self.state is State.OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
-            return float(I32.unpack(self.raw(0x60FF, 0))[0])
+            target = float(I32.unpack(self.raw(0x60FF, 0))[0])
+            limit = self._max_velocity
+            return target if -limit <= target <= limit else (limit if target > 0 else -limit)
         return 0.0  # quick stop, fault reaction, or not enabled: stop
 
     def _ramp(self, current: float, target: float, dt: float) -> float:
