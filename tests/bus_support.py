@@ -80,3 +80,63 @@ def collecting(channel: str):
         yield collector
     finally:
         bus.shutdown()
+
+
+class KernelTimedMemoryBus(MemoryBus):
+    """The in-memory bus with a stand-in for SocketCAN's broadcast manager, for the master's
+    kernel-SYNC path on a machine without SocketCAN: ``send_periodic`` starts a timer whose
+    frames go out from a bus of their own (as the BCM's socket is not the master's) whenever
+    ``recv`` finds them due on the wall clock, however late the master reads. The real one
+    runs in ``tests/test_socketcan_vm.py``.
+
+    One thread carries the HIL's work too: a SYNC that fires runs the emulated nodes inside the
+    master's ``recv`` (the rig's work at a stride's start takes several ms), which a separate
+    HIL process would not cost it. So the timer runs ``slowdown`` times slower than asked (3:
+    a SYNC every 3 ms of wall clock): the master answers its SYNCs within the drives' margin
+    (their heartbeat consumer allows 10 SYNCs, the master beats every 5), as on hardware,
+    where SCHED_FIFO is what keeps it that punctual."""
+
+    def __init__(self, channel: str, slowdown: float = 3.0, **kwargs) -> None:
+        super().__init__(channel, **kwargs)
+        self.slowdown = slowdown
+        self._timer_bus: MemoryBus | None = None
+        self._periodic: tuple[can.Message, float] | None = None
+        self._next_due = 0.0
+        self.timer_frames = 0
+
+    def send_periodic(self, msgs, period, duration=None, store_task=True, **kwargs):
+        self._timer_bus = MemoryBus(self.channel)
+        self._periodic = (msgs, period * self.slowdown)
+        self._next_due = time.perf_counter()
+        bus = self
+
+        class Task:
+            def stop(self) -> None:
+                bus._periodic = None
+
+        return Task()
+
+    def _fire_due(self) -> None:
+        while self._periodic is not None and time.perf_counter() >= self._next_due:
+            msg, period = self._periodic
+            self._timer_bus.send(
+                can.Message(arbitration_id=msg.arbitration_id, data=msg.data, is_extended_id=False)
+            )
+            self.timer_frames += 1
+            self._next_due += period
+
+    def recv(self, timeout=None):
+        self._fire_due()
+        if self._queue or self._periodic is None:
+            return super().recv(timeout)
+        wait = max(
+            0.0, min(timeout if timeout is not None else 1.0, self._next_due - time.perf_counter())
+        )
+        time.sleep(wait)
+        self._fire_due()
+        return self._queue.popleft() if self._queue else None
+
+    def shutdown(self) -> None:
+        if self._timer_bus is not None:
+            self._timer_bus.shutdown()
+        super().shutdown()

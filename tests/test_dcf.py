@@ -8,6 +8,7 @@ import pytest
 
 from firmware_py.canbus import plan
 from firmware_py.master.configuration import (
+    DCF_DIR,
     configured_objects,
     load_dcf,
     plan_mismatches,
@@ -75,3 +76,26 @@ def test_the_drive_dcf_configures_elmos_own_dictionary():
             ours, theirs = variable(od, index, sub), variable(vendor, index, sub)
             assert theirs is not None, f"{side}: 0x{index:04X}:{sub} not in Elmo's dictionary"
             assert theirs.writable and theirs.data_type == ours.data_type, f"0x{index:04X}:{sub}"
+
+
+def test_a_device_of_another_make_is_held_to_the_plans_layout(tmp_path):
+    """A lab's own IMU maps its own objects into the plan's frame: the layout (field sizes)
+    must be the plan's, the objects may be its own."""
+    ours = (
+        (DCF_DIR / "imu.dcf").read_text().replace("ProductNumber=0x00000101", "ProductNumber=0x7")
+    )
+    swapped = ours.replace("ParameterValue=0x21000110", "ParameterValue=0x21010110", 1)
+    (tmp_path / "other.dcf").write_text(swapped)
+    node = plan.imu("left")
+    assert plan_mismatches(load_dcf(node, tmp_path / "other.dcf"), node) == []
+    (tmp_path / "short.dcf").write_text(
+        ours.replace("ParameterValue=0x21000110", "ParameterValue=0x21000108", 1)
+    )
+    (line,) = plan_mismatches(load_dcf(node, tmp_path / "short.dcf"), node)
+    assert "maps fields of [8, 16, 16, 16] bits, the plan's IMU_LEFT [16, 16, 16, 16]" in line
+    # of the plan's own make, the objects themselves are checked
+    (tmp_path / "same.dcf").write_text(
+        swapped.replace("ProductNumber=0x7", "ProductNumber=0x00000101")
+    )
+    (line,) = plan_mismatches(load_dcf(node, tmp_path / "same.dcf"), node)
+    assert "maps [0x21010110" in line

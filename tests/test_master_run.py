@@ -14,7 +14,7 @@ from firmware_py.master import runtime
 from firmware_py.master.app import boot_network
 from firmware_py.master.runtime import SAFE_STATE_MAX_S, ControllerMaster
 from hil.gait_data import shared_gait_dir
-from tests.bus_support import hil_on_memory_bus, new_channel, standing_rig
+from tests.bus_support import KernelTimedMemoryBus, hil_on_memory_bus, new_channel, standing_rig
 
 VENDOR_DCF = shared_gait_dir().parent / "eds" / "elmo_gold.dcf"
 
@@ -164,3 +164,28 @@ def test_real_time_run_reads_its_feedback():
     trace = master.trace.arrays()
     assert max(trace["left_force"]) >= master.exo.params.supervisor.pretension_force_n
     assert np.count_nonzero(trace["left_force"][1000:]) > 0.9 * len(trace["left_force"][1000:])
+
+
+def test_real_time_run_on_a_kernel_timed_sync():
+    """``--sync kernel``: the master sends no SYNC of its own; each cycle starts when the
+    timer's SYNC comes in, a SYNC that came while the master was busy is counted (the bus's
+    count, which the nodes keep, stays the master's), and the run controls as on its own
+    clock."""
+    channel = new_channel()
+    with hil_on_memory_bus(channel, standing_rig(strides=2)) as nodes:
+        bus = KernelTimedMemoryBus(channel, slowdown=3.0)
+        boot_network(bus, log=lambda _: None)
+        master = ControllerMaster(
+            bus, ExoController(), plan.DriveScaling(), realtime=True, sync="kernel"
+        )
+        try:
+            _run(master, until=4.0)
+        finally:
+            bus.shutdown()
+        assert master.fault_reason is None and master.exo.fault is None
+        assert master.sync_count == nodes.sync_count == bus.timer_frames  # one count
+    timing = master.timing.summary()
+    assert timing["sync_source"] == "kernel" and timing["cycles"] >= 3900
+    assert timing["worst_cycle"]["total_us"] > 0.0
+    trace = master.trace.arrays()
+    assert max(trace["left_force"]) >= master.exo.params.supervisor.pretension_force_n

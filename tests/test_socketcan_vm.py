@@ -36,6 +36,19 @@ def _vcanvm_ready() -> str | None:
     return None
 
 
+def _in_vm(script: str, out: Path, timeout_s: int) -> None:
+    """Run a shell script inside vcanvm; what it writes under ``out`` comes back."""
+    env = {**os.environ, "VCANVM_OUT": str(out), "VCANVM_TIMEOUT": str(timeout_s)}
+    vm = subprocess.run(
+        ["bash", str(VCANVM / "run"), script],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s + 100,
+        env=env,
+    )
+    assert vm.returncode == 0, vm.stderr[-2000:]
+
+
 def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycles):
     """``exo run`` on real SocketCAN: the HIL and the controller as processes on vcan0, a
     recorder on the bus; the same seed's log equals the in-memory engine's, byte for byte.
@@ -70,11 +83,7 @@ def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycl
         f" for i in $(seq 1 200); do grep -q listening {out}/viz.txt && break; sleep 1; done;"
         f" canplayer -g 10 -I {out}/replay.log vcan1=can0; wait"
     )
-    env = {**os.environ, "VCANVM_OUT": str(out), "VCANVM_TIMEOUT": "900"}
-    vm = subprocess.run(
-        ["bash", str(VCANVM / "run"), script], capture_output=True, text=True, timeout=1000, env=env
-    )
-    assert vm.returncode == 0, vm.stderr[-2000:]
+    _in_vm(script, out, timeout_s=900)
     report = (out / "run.txt").read_text()
     assert (out / "rc").read_text().strip() == "0", report
     assert "socketcan:vcan0 (separate processes)" in report
@@ -108,3 +117,78 @@ def test_controller_and_hil_on_vcan0_carry_the_in_memory_bus(tmp_path, gait_cycl
     logged = len((out / "replay.log").read_text().splitlines())
     assert f"{logged} frames" in viz and "0 unknown, 0 malformed" in viz, (logged, viz)
     assert (out / "replay.rrd").stat().st_size > 0
+
+
+def test_deployment_checks_on_vcan0(tmp_path):
+    """Issue 13 on real SocketCAN: the dry run names a node of another product than its DCF
+    and a DCF value the drive refuses; a real-time session on the kernel's SYNC (SocketCAN's
+    broadcast manager) counts every SYNC the kernel sent and ends in the safe state; the two
+    SYNC clocks measured. The VM's CPU is emulated, ~30x slower than this machine: the HIL
+    cannot answer in 1 ms there, so late feedback is what the session meets."""
+    reason = _vcanvm_ready()
+    if reason:
+        pytest.skip(reason)
+    import re
+
+    from firmware_py.master.configuration import DCF_DIR
+
+    files = tmp_path / "lab"
+    files.mkdir()
+    other = (DCF_DIR / "drive_left.dcf").read_text()
+    other = other.replace("ProductNumber=0x00030923", "ProductNumber=0x00030924")
+    (files / "left_other_product.dcf").write_text(other)
+    refused = re.sub(
+        r"(\[605A\][^\[]*?ParameterValue=)0", r"\g<1>9", (DCF_DIR / "drive_right.dcf").read_text()
+    )
+    (files / "right_refused.dcf").write_text(refused)
+    (files / "lab.toml").write_text(
+        '[nodes.drive_left]\ndcf = "left_other_product.dcf"\n\n'
+        '[nodes.drive_right]\ndcf = "right_refused.dcf"\n'
+    )
+    out = tmp_path / "vm"
+    out.mkdir()
+    exo = f"{sys.executable} -m firmware_py.cli"
+    repo = Path(__file__).resolve().parents[1]
+    script = (
+        f"cd {repo} && ({exo} hil --can socketcan:vcan0 --gait-cycles 1 > {out}/hil1.txt 2>&1 &);"
+        f" sleep 3; {exo} controller --can socketcan:vcan0 --dry-run --config {files}/lab.toml"
+        f" > {out}/dry.txt 2>&1; echo $? > {out}/dry_rc; sleep 1;"
+        f" ({exo} hil --can socketcan:vcan0 --realtime --gait-cycles 1 > {out}/hil2.txt 2>&1 &);"
+        f" sleep 3; {exo} controller --can socketcan:vcan0 --realtime --sync kernel"
+        f" --duration 3 --out {out}/rt > {out}/rt.txt 2>&1; echo $? > {out}/rt_rc; sleep 1;"
+        f" {sys.executable} tools/sync_timing.py --can socketcan:vcan0 --seconds 1"
+        f" --json {out}/sync.json > {out}/sync.txt 2>&1; echo $? > {out}/sync_rc"
+    )
+    _in_vm(script, out, timeout_s=600)
+    dry = (out / "dry.txt").read_text()
+    assert (out / "dry_rc").read_text().strip() == "1", dry
+    assert (
+        "drive_left: drive_left (node 10) is vendor 0x0000009A product 0x00030923; its DCF "
+        "expects vendor 0x0000009A product 0x00030924" in dry
+    ), dry
+    assert "drive_right: drive_right (node 11) refused 0x605A:0 = 9 of its DCF" in dry, dry
+    assert dry.count("| ok |") == 3 and "dry run FAILED" in dry, dry
+    # the session on the kernel's SYNC
+    console = (out / "rt.txt").read_text()
+    assert "SYNC: sent by the kernel's broadcast manager" in console, console
+    for line in ("SCHED_FIFO", "mlockall", "receive buffer", "timing: SYNC (kernel)"):
+        assert line in console, console
+    result = json.loads((out / "rt" / "controller.json").read_text())
+    timing = result["timing"]
+    assert timing["sync_source"] == "kernel", timing
+    log = (out / "rt" / "controller_bus.log").read_text().splitlines()
+    syncs = sum(" 080#" in line for line in log)
+    # every SYNC the kernel sent during the loop is a cycle, run or passed: the master's count
+    # is the bus's, whatever Python's own timing in the emulated CPU
+    assert abs(syncs - round(result["simulated_s"] * 1000)) <= 2, (syncs, result["simulated_s"])
+    # late feedback: computed on the previous SYNC's TPDOs, and where it stays away a trip
+    # by name; either way the drives end disabled and the network stopped
+    assert timing["stale_feedback_cycles"] > 0, timing
+    assert result["fault"] is None or re.search(
+        r"heartbeat lost|missing for \d+ SYNC periods|EMCY 0x8130", result["fault"]
+    ), result["fault"]
+    assert any(" 30A#0000" in line for line in log) and any(" 30B#0000" in line for line in log)
+    assert any(" 000#0200" in line for line in log)
+    sync = json.loads((out / "sync.json").read_text())
+    assert (out / "sync_rc").read_text().strip() == "0", (out / "sync.txt").read_text()
+    assert sync["python"]["frames"] > 0 and sync["kernel"]["frames"] > 0, sync

@@ -156,9 +156,9 @@ def run_controller(
     try:
         source = "python"
         if realtime:
+            chosen = rt.choose_sync(bus, sync)  # a SYNC it cannot have: refused before all
             for line in rt.prepare(bus, sum(f.frames_per_s for f in busload.frame_table())):
                 log(line)
-            chosen = rt.choose_sync(bus, sync)
             log(chosen.line)
             source = chosen.kind
         master, result = control_session(

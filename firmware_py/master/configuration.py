@@ -131,9 +131,19 @@ def _pdo_numbers(od: ObjectDictionary, comm: int) -> list[int]:
     return [number for number in range(1, 513) if comm + number - 1 in od]
 
 
+def of_the_plans_make(od: ObjectDictionary, n: plan.Node) -> bool:
+    """Whether the file describes the device the plan names (vendor and product): its PDOs
+    must map the plan's very objects. A device of another make (a lab's own IMU) maps its
+    own objects, and its PDOs are held to the plan's layout only: the master decodes a
+    frame by its bytes, each field's size and place (``firmware_py.canbus.codec``)."""
+    info = od.device_information
+    return (info.vendor_number, info.product_number) == (n.vendor_id, n.product_code)
+
+
 def plan_mismatches(od: ObjectDictionary, n: plan.Node) -> list[str]:
     """Where the DCF's PDOs and heartbeats differ from the bus plan (empty: they agree)."""
     problems: list[str] = []
+    same_make = of_the_plans_make(od, n)
     planned = {"r": plan.rpdos_of(n.name), "t": plan.tpdos_of(n.name)}
     for kind, (comm, _) in COMM_AND_MAPPING.items():
         by_number = {p.pdo_number[n.name]: p for p in planned[kind]}
@@ -142,7 +152,8 @@ def plan_mismatches(od: ObjectDictionary, n: plan.Node) -> list[str]:
             name = by_number[number].name
             problems.append(f"{kind.upper()}PDO {number} ({name}) is not in the file")
         for number in numbers:
-            problems += _pdo_mismatches(od, kind, number, by_number.get(number), n.name)
+            pdo = by_number.get(number)
+            problems += _pdo_mismatches(od, kind, number, pdo, n.name, same_make)
     if _value(od, 0x1017, 0) != plan.heartbeat_ms(n):
         problems.append(
             f"0x1017 heartbeat {_value(od, 0x1017, 0)} ms, the plan {plan.heartbeat_ms(n)} ms"
@@ -159,7 +170,12 @@ def plan_mismatches(od: ObjectDictionary, n: plan.Node) -> list[str]:
 
 
 def _pdo_mismatches(
-    od: ObjectDictionary, kind: str, number: int, pdo: plan.Pdo | None, node: str
+    od: ObjectDictionary,
+    kind: str,
+    number: int,
+    pdo: plan.Pdo | None,
+    node: str,
+    same_make: bool = True,
 ) -> list[str]:
     comm, mapping = (base + number - 1 for base in COMM_AND_MAPPING[kind])
     label = f"{kind.upper()}PDO {number} (0x{comm:04X})"
@@ -176,6 +192,14 @@ def _pdo_mismatches(
     count = _value(od, mapping, 0) or 0
     entries = [_value(od, mapping, sub) for sub in range(1, count + 1)]
     wanted = [(i << 16) | (s << 8) | bits for i, s, bits in pdo.mapping_for(node)]
+    if not same_make:  # another make's objects: the layout, field by field, in bits
+        entries = [(e or 0) & 0xFF for e in entries]
+        if entries != [w & 0xFF for w in wanted]:
+            problems.append(
+                f"{label} maps fields of {entries} bits, the plan's {pdo.name} "
+                f"{[w & 0xFF for w in wanted]}"
+            )
+        return problems
     if entries != wanted:
         shown = ", ".join(f"0x{e or 0:08X}" for e in entries)
         problems.append(

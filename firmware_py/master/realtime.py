@@ -11,6 +11,12 @@ rights, and a silent fallback would be read later as jitter of the controller's 
   ``CAP_IPC_LOCK`` or a large enough ``RLIMIT_MEMLOCK`` (``LimitMEMLOCK=infinity``);
 * a **receive buffer** for a second of the bus's traffic on the SocketCAN socket (SO_RCVBUF,
   or SO_RCVBUFFORCE with ``CAP_NET_ADMIN``): a stalled cycle loses no frame;
+* the **garbage collector in the slack** (``SlackCollector``): CPython's cyclic collector
+  runs when allocations pass a threshold, wherever the loop is; measured on a 30-cycle run
+  its young collections took 0.4 ms (median) to 6.7 ms, more than a cycle. In real time the
+  objects of the boot are frozen (``gc.freeze``: never scanned again), automatic collection is
+  off, and the young generations are collected by the loop itself while it waits for the next
+  SYNC, when they are due;
 * the **SYNC from the kernel**: python-can's ``send_periodic`` on a SocketCAN bus is the
   broadcast manager (BCM), which sends the SYNC on the kernel's timer whatever the Python
   process is doing; the master then starts each cycle when that SYNC comes back on its own
@@ -23,9 +29,11 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import errno
+import gc
 import os
 import socket
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import can
 
@@ -125,3 +133,42 @@ def choose_sync(bus: can.BusABC, asked: str) -> SyncSource:
 def prepare(bus: can.BusABC, frames_per_s: float) -> list[str]:
     """Everything above that the process can have; one line each."""
     return [set_fifo_priority(), lock_memory(), enlarge_receive_buffer(bus, frames_per_s)]
+
+
+@dataclass
+class SlackCollector:
+    """The cyclic garbage collector, run by the loop between cycles instead of by CPython
+    within them. ``collect_if_due`` takes the young generation (and the middle one every
+    ``middle_every`` young collections, as CPython's thresholds would) once enough objects
+    were allocated: in the wait for the next SYNC (``slack``), or, for a loop that has had
+    no slack for ``overdue_factor`` times as long, wherever it is (memory stays bounded).
+    The old generation, the boot's objects, is frozen and not scanned."""
+
+    young_threshold: int = gc.get_threshold()[0]
+    middle_every: int = gc.get_threshold()[1]
+    overdue_factor: int = 10
+    collections: int = 0
+    longest_s: float = 0.0
+    _was_enabled: bool = field(default=True, repr=False)
+
+    def begin(self) -> None:
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+
+    def collect_if_due(self, slack: bool = True) -> None:
+        allocated = gc.get_count()[0]
+        if allocated < self.young_threshold:
+            return
+        if not slack and allocated < self.overdue_factor * self.young_threshold:
+            return
+        start = time.perf_counter()
+        self.collections += 1
+        gc.collect(1 if self.collections % self.middle_every == 0 else 0)
+        self.longest_s = max(self.longest_s, time.perf_counter() - start)
+
+    def end(self) -> None:
+        gc.unfreeze()
+        if self._was_enabled:
+            gc.enable()

@@ -37,6 +37,7 @@ from firmware_py.core.leg import HOLD_BEFORE_CALIBRATION, DriveFeedback, LegComm
 from firmware_py.core.stall import StallMonitor
 from firmware_py.core.supervisor import Mode
 from firmware_py.core.zeroing import StandingZeroing
+from firmware_py.master.realtime import SlackCollector
 from firmware_py.master.timing import MISSED_PERIOD_FACTOR, TimingStats
 from firmware_py.master.trace import CycleTrace
 
@@ -100,6 +101,8 @@ class ControllerMaster:
         self.timing = TimingStats(sync_source="kernel" if self.kernel_sync else "python")
         self._sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None
         self._syncs_pending = 0  # kernel SYNCs seen, not yet begun as a cycle
+        self._heartbeat_sent_at = 0  # the SYNC count of the master's last heartbeat
+        self._gc = SlackCollector()  # real time: the collector runs between cycles
         self._last_sync_stamp: float | None = None
         self._sync_seen_at = 0.0  # perf_counter when the cycle's SYNC went out or came in
         self.loop_wall_s = 0.0
@@ -267,6 +270,8 @@ class ControllerMaster:
         start = time.perf_counter()
         previous = None
         after_trip = safe_for = 0
+        if self.realtime:
+            self._gc.begin()
         if self.kernel_sync:
             self._start_kernel_sync()
         try:
@@ -295,6 +300,10 @@ class ControllerMaster:
                     self.exo.request_shutdown()
         finally:
             self._stop_kernel_sync()
+            if self.realtime:
+                self._gc.end()
+                self.timing.gc_collections = self._gc.collections
+                self.timing.gc_longest_s = self._gc.longest_s
         self.loop_wall_s = time.perf_counter() - start
 
     def _cycle(self) -> None:
@@ -321,6 +330,7 @@ class ControllerMaster:
     def _wait_kernel_sync(self) -> int:
         """Read the bus until the next kernel SYNC; returns how many more came meanwhile (the
         cycles this master missed: the bus's count is kept, the nodes counted them too)."""
+        self._gc.collect_if_due(slack=not self._syncs_pending)  # in the wait, not a cycle
         deadline = time.perf_counter() + KERNEL_SYNC_TIMEOUT_S
         while not self._syncs_pending:
             remaining = deadline - time.perf_counter()
@@ -343,6 +353,7 @@ class ControllerMaster:
         """Wait for the next SYNC time reading the bus: frames are taken as they come and the
         CPU is left to the other processes (a spin would starve the HIL on a small machine)."""
         target = start + (self.sync_count + 1) * self.dt
+        self._gc.collect_if_due(slack=target > time.perf_counter())  # in the wait
         while (remaining := target - time.perf_counter()) > 0.0:
             msg = self.bus.recv(remaining)
             if msg is not None:
@@ -498,7 +509,10 @@ class ControllerMaster:
         self._send_commands(commands)
         self._check_stalls(feedback, commands)
         self._report(feedback, commands)
-        if self.sync_count % CONTROLLER_HEARTBEAT_SYNCS == 0:
+        # by the SYNCs since the last one, not the count's multiples: a kernel-timed SYNC
+        # can pass a cycle by (its count jumps), and the drives' consumers must not starve
+        if self.sync_count - self._heartbeat_sent_at >= CONTROLLER_HEARTBEAT_SYNCS:
+            self._heartbeat_sent_at = self.sync_count
             self._send(0x700 + plan.CONTROLLER.node_id, b"\x05")
 
     def _check_stalls(

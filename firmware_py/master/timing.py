@@ -42,6 +42,8 @@ class TimingStats:
     missed: int = 0
     stale_feedback: int = 0  # cycles computed on an older TPDO than their SYNC's
     worst: WorstCycle = field(default_factory=WorstCycle)
+    gc_collections: int = 0  # the garbage collector's runs between cycles
+    gc_longest_s: float = 0.0
 
     def cycle(self, sync_count: int, sync_at: float, fed_at: float, done_at: float) -> None:
         """One cycle's three moments (perf_counter seconds)."""
@@ -63,6 +65,8 @@ class TimingStats:
             "jitter_us": float(np.std(p)),
             "missed_deadlines": self.missed,
             "stale_feedback_cycles": self.stale_feedback,
+            "gc_collections": self.gc_collections,
+            "gc_longest_us": self.gc_longest_s * 1e6,
         }
         if self.latencies_s:
             lat = np.frombuffer(self.latencies_s, dtype=np.float64) * 1e6
@@ -89,7 +93,9 @@ def report(summary: dict) -> str:
         f"p99 {s['period_p99_us']:.0f} us, max {s['period_max_us']:.0f} us, "
         f"jitter {s['jitter_us']:.1f} us over {s['cycles']} cycles",
         f"timing: {s['missed_deadlines']} missed SYNC deadlines, "
-        f"{s['stale_feedback_cycles']} cycles on the previous SYNC's feedback",
+        f"{s['stale_feedback_cycles']} cycles on the previous SYNC's feedback; "
+        f"{s['gc_collections']} garbage collections between cycles, the longest "
+        f"{s['gc_longest_us']:.0f} us",
     ]
     if "worst_cycle" in s:
         w = s["worst_cycle"]
