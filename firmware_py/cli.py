@@ -15,7 +15,7 @@ from datetime import datetime
 from pathlib import Path
 
 from firmware_py.config import ConfigError, load_config, resolve_config
-from firmware_py.params import SUBJECTS, ControllerParams
+from firmware_py.params import ESTIMATOR_METHODS, SUBJECTS, ControllerParams, EstimatorParams
 
 EXIT_USAGE = 2
 
@@ -70,6 +70,9 @@ def _params(args: argparse.Namespace) -> ControllerParams:
     subject = getattr(args, "subject", None)
     if subject:
         params = dataclasses.replace(params, subject=SUBJECTS[subject])
+    estimator = getattr(args, "estimator", None)
+    if estimator:
+        params = dataclasses.replace(params, estimator=EstimatorParams(estimator))
     return params
 
 
@@ -140,6 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         device=args.device,
         identify=not args.no_identify,
         faults=tuple(args.fault),
+        estimator=args.estimator,
     )
     if len(args.seed) > 1:
         from jobs.sweep import format_sweep, seed_sweep
@@ -636,6 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="the HIL rig with the controller: an emulated person walks")
     _add_walk(p, seeds=True)
+    _add_estimator_option(p)
     p.add_argument(
         "--assist",
         type=_fraction,
@@ -933,6 +938,17 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_params_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, metavar="FILE.toml", help="controller parameters")
     p.add_argument("--subject", choices=sorted(SUBJECTS), help="Table S2 subject")
+    _add_estimator_option(p)
+
+
+def _add_estimator_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATOR_METHODS,
+        help="the gait estimator: the paper's, or refined (events timed closer to the "
+        "force plate's, firmware_py/core/gait_events_refined.py); default: the "
+        "configuration's [estimator] method, paper without one",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -25,9 +25,11 @@ from pathlib import Path
 from typing import Any
 
 from firmware_py.params import (
+    ESTIMATOR_METHODS,
     SUBJECTS,
     ControllerParams,
     DeviceModel,
+    EstimatorParams,
     GaitEventParams,
     ProfileParams,
     StanceParams,
@@ -68,6 +70,9 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "fo_min_shank_travel_deg": (0.0, 90.0),
         "fo_max_pitch_deg": (-60.0, 60.0),
         "min_stance_s": (0.0, 2.0),
+        "fc_onset_fraction": (0.05, 1.0),
+        "fc_refine_window_s": (0.02, 0.5),
+        "fo_recovery_fraction": (0.1, 1.0),
     },
     "stance": {
         "k_all": (0.1, 1000.0),
@@ -216,13 +221,17 @@ def params_from_dict(
             changes["subject"] = _subject(value)
         elif key == "device":
             changes["device"] = _device(value)
+        elif key == "estimator":
+            changes["estimator"] = _estimator(value)
         elif key in RANGES[""]:
             changes[key] = _number("", key, value)
         elif key in INSTALLATION_KEYS:
             continue  # the bus and its nodes: firmware_py.installation reads them
         else:
             allowed = ", ".join(
-                sorted([*_SECTIONS, "device", "subject", *INSTALLATION_KEYS, *RANGES[""]])
+                sorted(
+                    [*_SECTIONS, "device", "estimator", "subject", *INSTALLATION_KEYS, *RANGES[""]]
+                )
             )
             raise ConfigError(f"unknown key '{key}' (allowed: {allowed})")
     if "device" in changes:
@@ -236,6 +245,20 @@ def params_from_dict(
 
 #: the stance keys an identified ``[device]`` table determines
 DERIVED_FROM_DEVICE = ("k_all", "admittance_b")
+
+
+def _estimator(table: Any) -> EstimatorParams:
+    """``[estimator] method = "paper" | "refined"``."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"'estimator' must be a table, got {type(table).__name__}")
+    for key in table.keys() - {"method"}:
+        raise ConfigError(f"unknown key 'estimator.{key}' (allowed: method)")
+    method = table.get("method", "paper")
+    if method not in ESTIMATOR_METHODS:
+        raise ConfigError(
+            f"'estimator.method' = {method!r} is not one of {', '.join(ESTIMATOR_METHODS)}"
+        )
+    return EstimatorParams(method)
 
 
 def _device(table: Any) -> DeviceModel:

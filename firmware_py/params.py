@@ -99,6 +99,31 @@ class GaitEventParams:
     # pitch-down at a shank angle near the contact's (push-off comes 40-70 deg later).
     fo_min_shank_travel_deg: float = 20.0
     min_stance_s: float = 0.15
+    # The refined timing (``[estimator] method = "refined"``, firmware_py.core.
+    # gait_events_refined): the contact at the impact's onset, where the foot's forefoot-down
+    # acceleration first reached this share of its minimum within the window after the pitch
+    # maximum; the foot-off where the roll has slowed to this share of its fastest. Chosen on
+    # the development recordings only (see that module).
+    fc_onset_fraction: float = 0.8
+    fc_refine_window_s: float = 0.08
+    fo_recovery_fraction: float = 0.88
+
+
+#: the estimator methods ``[estimator] method`` selects: the paper's, and issue 14's refinement
+ESTIMATOR_METHODS = ("paper", "refined")
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorParams:
+    """Which estimator reads the IMUs: ``paper`` (Data File S2 as printed) or ``refined``
+    (the events timed closer to the force plate's: ``firmware_py.core.gait_events_refined``;
+    the peak and the profile as the paper's)."""
+
+    method: str = "paper"
+
+    def __post_init__(self) -> None:
+        if self.method not in ESTIMATOR_METHODS:
+            raise ValueError(f"estimator method {self.method!r}: one of {ESTIMATOR_METHODS}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,6 +222,7 @@ class ControllerParams:
     subject: Subject = field(default_factory=lambda: SUBJECTS["P1"])
     profile: ProfileParams = field(default_factory=ProfileParams)
     events: GaitEventParams = field(default_factory=GaitEventParams)
+    estimator: EstimatorParams = field(default_factory=EstimatorParams)
     stance: StanceParams = field(default_factory=StanceParams)
     swing: SwingParams = field(default_factory=SwingParams)
     supervisor: SupervisorParams = field(default_factory=SupervisorParams)

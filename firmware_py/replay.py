@@ -130,7 +130,7 @@ def replay(
         else smooth_derivative(foot, 1.0 / rate)
     )
     columns = (shank, shank_rate, foot, foot_rate)
-    tracker = GaitTracker(params.profile, params.events)
+    tracker = GaitTracker(params.profile, params.events, params.estimator.method)
     amplitude = (
         params.profile.assist_fraction * body_mass_kg * GRAVITY
         if body_mass_kg is not None
@@ -197,6 +197,7 @@ def result_json(
         "source": source,
         "sample_rate_hz": result.sample_rate_hz,
         "duration_s": result.duration_s,
+        "estimator": params.estimator.method,
         "initial_profile": {
             "mu": params.profile.mu_initial,
             "sigma1": params.profile.sigma1_initial,

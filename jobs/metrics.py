@@ -168,7 +168,8 @@ def format_report(metrics: dict) -> str:
             )
     lines.append(
         f"controller: {metrics['controller_config']} (B {metrics['admittance_b']:g} N s/mm, "
-        f"IMU angle correction {metrics['imu_angle_correction']:g})"
+        f"IMU angle correction {metrics['imu_angle_correction']:g}, estimator "
+        f"{metrics.get('estimator', 'paper')})"
     )
     lines.append(
         f"{metrics['simulated_s']:.1f} s simulated in {metrics['wall_s']:.1f} s "

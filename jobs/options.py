@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from firmware_py.config import EMULATED_RIG_CONFIG, load_config, packaged_config
-from firmware_py.params import SUBJECTS, ControllerParams
+from firmware_py.params import SUBJECTS, ControllerParams, EstimatorParams
 from hil.device import resolve_device
 from hil.faults import parse_fault
 from hil.rig import Rig, RigConfig
@@ -37,6 +37,7 @@ class RunOptions:
     device: str = "nominal"  # the emulated device: nominal, random (from the seed), FILE.toml
     identify: bool = True  # identify the device over the bus first (unless config has one)
     faults: tuple[str, ...] = ()  # injected faults, NAME[:ARG][@T] (hil.faults)
+    estimator: str | None = None  # paper or refined; None: the configuration's (paper)
 
 
 def controller_config(opts: RunOptions) -> Path:
@@ -46,10 +47,12 @@ def controller_config(opts: RunOptions) -> Path:
 def controller_params(opts: RunOptions) -> ControllerParams:
     """The controller's parameters as its process will load them."""
     params = load_config(controller_config(opts))
+    estimator = params.estimator if opts.estimator is None else EstimatorParams(opts.estimator)
     return dataclasses.replace(
         params,
         subject=SUBJECTS[opts.subject],
         profile=dataclasses.replace(params.profile, assist_fraction=opts.assist),
+        estimator=estimator,
     )
 
 

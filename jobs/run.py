@@ -118,6 +118,8 @@ def controller_args(opts: RunOptions, duration: float) -> list[str]:
         str(opts.out_dir),
         "--no-bus-log",  # the HIL serving the hub writes the run's bus.log, in the bus's order
     ]
+    if opts.estimator is not None:
+        args += ["--estimator", opts.estimator]
     return [*args, "--realtime"] if opts.realtime else args
 
 
@@ -333,6 +335,7 @@ def collect_metrics(
         "controller_config": str(controller_config(opts)),
         "admittance_b": params.stance.admittance_b,
         "imu_angle_correction": params.imu_angle_correction,
+        "estimator": params.estimator.method,
         "gait_data": gait,
         "transport": transport,
         "realtime": opts.realtime,

@@ -56,6 +56,9 @@ def test_custom_subject_table():
         ({"stance": 3}, r"'stance' must be a table"),
         ({"profile": {"min_sigma": 5.0, "max_sigma": 4.0}}, r"min_sigma' must be below"),
         ({"imu_rate_hz": 2000.0, "control_rate_hz": 1000.0}, r"must not exceed"),
+        ({"estimator": {"method": "magic"}}, r"'estimator.method' = 'magic' is not one of"),
+        ({"estimator": {"kind": "paper"}}, r"unknown key 'estimator.kind'"),
+        ({"estimator": "refined"}, r"'estimator' must be a table"),
     ],
 )
 def test_bad_values_name_the_key_and_the_range(doc, message):
@@ -90,3 +93,8 @@ def test_every_parameter_can_be_set_within_its_range():
             default = getattr(cls(), f.name)
             assert low <= default <= high, f"{section}.{f.name} = {default} outside its range"
             params_from_dict({section: {f.name: default}})
+
+
+def test_the_estimator_is_the_papers_unless_the_file_says():
+    assert params_from_dict({}).estimator.method == "paper"
+    assert params_from_dict({"estimator": {"method": "refined"}}).estimator.method == "refined"

@@ -58,6 +58,26 @@ def test_replay_writes_strides(tmp_path, walk_240hz, with_rates, capsys):
     assert "13 strides" in capsys.readouterr().out
 
 
+def test_replay_with_the_refined_estimator(tmp_path, walk_240hz):
+    """``--estimator refined``: the same strides, each contact nearer the force plate's heel
+    strike than the paper's maximum foot pitch, and the method named in the result."""
+    walk, _ = walk_240hz
+    csv_path = tmp_path / "imu.csv"
+    _write_csv(csv_path, walk)
+    docs = {}
+    for method in ("paper", "refined"):
+        out = tmp_path / f"{method}.json"
+        assert main(["replay", str(csv_path), "--out", str(out), "--estimator", method]) == 0
+        docs[method] = json.loads(out.read_text())
+    assert docs["refined"]["estimator"] == "refined" and docs["paper"]["estimator"] == "paper"
+    errors = {}
+    for method, doc in docs.items():
+        contacts = np.array([s["t_foot_contact"] for s in doc["strides"]])
+        errors[method] = np.abs(contacts - walk.heel_strikes[1 : len(contacts) + 1])
+    assert len(errors["refined"]) == len(errors["paper"]) == 13
+    assert np.median(errors["refined"]) < np.median(errors["paper"])
+
+
 def test_replay_samples_and_newtons(tmp_path, walk_240hz):
     walk, _ = walk_240hz
     csv_path, out = tmp_path / "imu.csv", tmp_path / "result.json"

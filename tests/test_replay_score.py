@@ -54,3 +54,20 @@ def test_every_recording_is_scored_with_no_missed_or_extra_stride():
         # every measure defined, and an event error below a quarter of a stride
         assert max(s.contact_gc, s.foot_off_gc) < 25.0 and s.peak_deg < 45.0, s.as_dict()
         assert -1.0 <= s.profile_r <= 1.0, s.as_dict()
+
+
+def test_the_refined_events_find_the_same_strides_within_two_percent():
+    """Issue 14's events bar for the refined estimator on every recording: the same strides
+    as the paper's detector (none missed, none extra), each event within 2 % of the stride of
+    the force plate's (the median; physics: a 100 Hz IMU resolves 1 % of a 1 s stride)."""
+    if not shared_gait_dir().exists():
+        pytest.skip(f"no gait data at {shared_gait_dir()} (../shared is absent)")
+    import dataclasses
+
+    from firmware_py.params import ControllerParams, EstimatorParams
+
+    refined = dataclasses.replace(ControllerParams(), estimator=EstimatorParams("refined"))
+    for cycle in replay_score.recordings():
+        s = replay_score.score(cycle, refined, "refined")
+        assert s.missed == 0 and s.extra == 0, s.as_dict()
+        assert s.contact_gc < 2.0 and s.foot_off_gc < 2.0, s.as_dict()

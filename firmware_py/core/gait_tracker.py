@@ -21,6 +21,7 @@ from firmware_py.core.estimator import (
     update_profile,
 )
 from firmware_py.core.gait_events import EventKind, GaitEvent, GaitEventDetector, GaitPhase
+from firmware_py.core.gait_events_refined import RefinedEventDetector
 from firmware_py.core.profile import GaussianProfile
 from firmware_py.params import GaitEventParams, ProfileParams
 
@@ -49,9 +50,12 @@ class GaitTracker:
         self,
         profile_params: ProfileParams | None = None,
         event_params: GaitEventParams | None = None,
+        method: str = "paper",
     ) -> None:
+        """``method``: ``paper`` or ``refined`` (``firmware_py.params.EstimatorParams``)."""
         self.profile_params = profile_params or ProfileParams()
-        self.detector = GaitEventDetector(event_params)
+        detector = RefinedEventDetector if method == "refined" else GaitEventDetector
+        self.detector = detector(event_params)
         self.estimated = initial_profile(self.profile_params)  # G(n), latest estimate
         self.in_force = self.estimated  # the profile the controller uses this stride
         self.strides: list[StrideRecord] = []

@@ -83,7 +83,7 @@ class LegController:
         self.params = params
         self._sup = params.supervisor
         self.name = name
-        self.tracker = GaitTracker(params.profile, params.events)
+        self.tracker = GaitTracker(params.profile, params.events, params.estimator.method)
         self.stance = StanceForceController(params.stance)
         stance = params.stance
         self.swing = SwingController(params.swing, stance.k_all, admittance_b=stance.admittance_b)
