@@ -59,6 +59,7 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "max_sigma": (0.1, 90.0),
         "mdf_smoothing_samples": (1, 51),
         "mdf_tie_tolerance_deg": (0.0, 10.0),
+        "peak_stance_fraction": (0.3, 0.95),
     },
     "events": {
         "fc_hysteresis_deg": (0.1, 30.0),

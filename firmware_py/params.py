@@ -75,6 +75,11 @@ class ProfileParams:
     # the assistance plantarflexes the ankle by up to F r / k (~1.9 deg at 15 % BW) at push-off,
     # which can sink the push-off peak under the bump.
     mdf_tie_tolerance_deg: float = 2.0
+    # The refined estimator's peak (``[estimator] method = "refined"``): the shank angle at
+    # this share of the stance's duration, where the plantarflexion moment peaks in walking on
+    # every condition of ../shared/gait (0.76-0.80), and which in running falls in the shank's
+    # late-stance plateau, at the peak's angle too. Chosen on the development recordings.
+    peak_stance_fraction: float = 0.78
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,8 +121,9 @@ ESTIMATOR_METHODS = ("paper", "refined")
 @dataclass(frozen=True, slots=True)
 class EstimatorParams:
     """Which estimator reads the IMUs: ``paper`` (Data File S2 as printed) or ``refined``
-    (the events timed closer to the force plate's: ``firmware_py.core.gait_events_refined``;
-    the peak and the profile as the paper's)."""
+    (issue 14: the events' times refined toward the force plate's,
+    ``firmware_py.core.gait_events_refined``, and the peak at ``peak_stance_fraction`` of the
+    stance, ``firmware_py.core.estimator``; the control's switching as the paper's)."""
 
     method: str = "paper"
 

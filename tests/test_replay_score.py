@@ -71,3 +71,18 @@ def test_the_refined_events_find_the_same_strides_within_two_percent():
         s = replay_score.score(cycle, refined, "refined")
         assert s.missed == 0 and s.extra == 0, s.as_dict()
         assert s.contact_gc < 2.0 and s.foot_off_gc < 2.0, s.as_dict()
+
+
+def test_the_refined_profile_follows_the_moment_at_least_as_well_as_the_papers():
+    """Its claim in the README, guarded: r of the refined estimator not below the paper's on
+    any recording (a margin of 0.02 for the noise's draw)."""
+    if not shared_gait_dir().exists():
+        pytest.skip(f"no gait data at {shared_gait_dir()} (../shared is absent)")
+    import dataclasses
+
+    from firmware_py.params import ControllerParams, EstimatorParams
+
+    refined = dataclasses.replace(ControllerParams(), estimator=EstimatorParams("refined"))
+    for cycle in replay_score.recordings():
+        paper, ours = replay_score.score(cycle), replay_score.score(cycle, refined, "refined")
+        assert ours.profile_r >= paper.profile_r - 0.02, (paper.as_dict(), ours.as_dict())

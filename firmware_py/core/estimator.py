@@ -28,6 +28,24 @@ class StanceWindow:
     theta_fo: float
     shank: tuple[float, ...]
     dorsiflexion: tuple[float, ...]
+    # the samples' times and the events', for a peak placed in the stance's time (the refined
+    # estimator); empty where only the angles are known
+    times: tuple[float, ...] = ()
+    t_fc: float = 0.0
+    t_fo: float = 0.0
+
+    def shank_at_stance_fraction(self, fraction: float) -> float:
+        """The shank angle at ``fraction`` of the stance's duration (FootContact to FootOff),
+        interpolated between the samples around it."""
+        t = self.t_fc + fraction * (self.t_fo - self.t_fc)
+        times, shank = self.times, self.shank
+        if t <= times[0]:
+            return shank[0]
+        for i in range(1, len(times)):
+            if times[i] >= t:
+                u = (t - times[i - 1]) / (times[i] - times[i - 1])
+                return shank[i - 1] + u * (shank[i] - shank[i - 1])
+        return shank[-1]
 
     def theta_mdf(self, smoothing: int = 1, tie_tolerance: float = 0.0) -> float:
         """Shank angle at the maximum dorsiflexion (Data File S2 line 11).
@@ -80,9 +98,14 @@ def initial_profile(params: ProfileParams) -> GaussianProfile:
 
 
 def update_profile(
-    previous: GaussianProfile, window: StanceWindow, params: ProfileParams
+    previous: GaussianProfile,
+    window: StanceWindow,
+    params: ProfileParams,
+    peak_at_stance_fraction: float | None = None,
 ) -> StrideEstimate:
-    """One stride's update (Data File S2 lines 11-19)."""
+    """One stride's update (Data File S2 lines 11-19). ``peak_at_stance_fraction``: the
+    refined estimator's peak, the shank angle at that share of the stance's duration instead of
+    at the maximum dorsiflexion (``firmware_py.core.gait_events_refined``)."""
     if not window.shank or len(window.shank) != len(window.dorsiflexion):
         return StrideEstimate(
             window.theta_fc,
@@ -93,7 +116,10 @@ def update_profile(
             False,
             "empty stance window",
         )
-    theta_mdf = window.theta_mdf(params.mdf_smoothing_samples, params.mdf_tie_tolerance_deg)
+    if peak_at_stance_fraction is not None and window.times:
+        theta_mdf = window.shank_at_stance_fraction(peak_at_stance_fraction)
+    else:
+        theta_mdf = window.theta_mdf(params.mdf_smoothing_samples, params.mdf_tie_tolerance_deg)
     sigma1_target = _narrowest((theta_mdf - window.theta_fc) / 4.0, params)  # Eq. 2
     sigma2_target = _narrowest((window.theta_fo - theta_mdf) / 4.0, params)  # Eq. 3
     d_sigma1 = sigma1_target - previous.sigma1

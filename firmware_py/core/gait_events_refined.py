@@ -20,15 +20,16 @@ level and incline, vanderzee2022 0.9 and 2.0 m/s, hamner2013 subject01 at both s
 1.6 m/s, hamner2013 subject02): see the README for both sets' figures.
 
 So ``RefinedEventDetector`` finds each event as the paper's detector does (the same extremum,
-the same gates and hysteresis: no stride is found or lost that the paper's would not), and
-reports it at the refined moment:
+the same gates and hysteresis: no stride is found or lost that the paper's would not, and the
+leg controller's stance and swing switch at the paper's moments), and times it for the
+estimator at the refined moment (the refined estimator's third part, its peak at 78 % of the
+stance's duration, is ``ProfileParams.peak_stance_fraction`` in ``core/estimator.py``):
 
-* **FootContact**: after the foot-pitch maximum is confirmed, the detector keeps reading the
-  foot's angular acceleration (from consecutive gyroscope samples) for ``fc_refine_window_s``
-  (80 ms) after the maximum, then confirms the contact at the impact's onset within that
-  window. The window is short on purpose: until the contact is confirmed the leg is in swing
-  (the profile gives no force), and in running, whose stance lasts 0.3 s, a 150 ms window cost
-  the profile's correlation with the moment 0.93 -> 0.79;
+* **FootContact**: confirmed as the paper's (the stance begins there); the detector keeps
+  reading the foot's angular acceleration (from consecutive gyroscope samples) for
+  ``fc_refine_window_s`` (80 ms) after the maximum, then gives the contact's time at the
+  impact's onset within that window (``refined_contact``), which the tracker takes for the
+  stance's start when the stance ends;
 * **FootOff**: confirmed as the paper's (the rate back up by its hysteresis), reported at the
   moment the rate crossed ``fo_recovery_fraction`` of its minimum on the way back, interpolated
   between the two samples around it.
@@ -47,7 +48,6 @@ from firmware_py.core.gait_events import (
     EventKind,
     GaitEvent,
     GaitEventDetector,
-    GaitPhase,
 )
 from firmware_py.params import GaitEventParams
 
@@ -56,67 +56,65 @@ HISTORY_SAMPLES = 64
 
 
 class RefinedEventDetector(GaitEventDetector):
-    """The paper's detector, its events reported at the refined moments (module docstring)."""
+    """The paper's detector, its events also timed at the refined moments (module docstring).
+
+    The control's timing is the paper's: the stance begins when the paper's detector confirms
+    the contact, and the foot-off is confirmed when the paper's is, so the leg controller
+    switches as it always has, and the detector's own state (its gates, its last event) is
+    the paper's, so it finds exactly the paper's strides. What is refined is the events'
+    *times* the estimator uses: the contact's (``refined_contact``, known
+    ``fc_refine_window_s`` after the maximum) and the foot-off's (the event's ``t``)."""
 
     def __init__(self, params: GaitEventParams | None = None) -> None:
         super().__init__(params)
         self._history: deque[LegKinematics] = deque(maxlen=HISTORY_SAMPLES)
-        self._contact_from: float | None = None  # the confirmed maximum's time, while refining
+        self._contact_from: float | None = None  # the paper's contact, while the impact is sought
+        #: (time, shank angle) of this stance's contact at the impact's onset; None until found
+        self.refined_contact: tuple[float, float] | None = None
 
     def reset(self) -> None:
         self.__init__(self.params)
 
     def step(self, kin: LegKinematics) -> GaitEvent | None:
         self._history.append(kin)
-        if self._contact_from is not None:
-            self._prev = kin
-            return self._refine_contact(kin)
         event = super().step(kin)
+        pending = self._contact_from
+        if pending is not None and (
+            kin.t - pending >= self.params.fc_refine_window_s
+            or (event is not None and event.kind is EventKind.FOOT_OFF)
+        ):
+            self._find_impact(pending)
         if event is None:
             return None
         if event.kind is EventKind.FOOT_CONTACT:
-            # the maximum is confirmed: the contact itself is still to come (or just came)
-            self.phase = GaitPhase.SWING
-            self._contact_from = event.t
-            return self._refine_contact(kin)
+            self._contact_from, self.refined_contact = event.t, None
+            return event
         return self._refined_foot_off(event)
 
-    # -- FootContact: the foot's angular acceleration at its minimum ---------------------------
-    def _refine_contact(self, kin: LegKinematics) -> GaitEvent | None:
-        p = self.params
-        since = self._contact_from
-        assert since is not None
+    # -- FootContact: the impact's onset in the foot's angular acceleration ---------------------
+    def _find_impact(self, since: float) -> None:
+        """Back from the acceleration's minimum since the maximum foot pitch to where it first
+        reached ``fc_onset_fraction`` of it, interpolated between the two values around it."""
+        self._contact_from = None
         samples = [s for s in self._history if s.t >= since - 1e-9]
         accelerations = [
-            ((b.foot_rate - a.foot_rate) / (b.t - a.t), 0.5 * (a.t + b.t), a, b)
+            ((b.foot_rate - a.foot_rate) / (b.t - a.t), 0.5 * (a.t + b.t))
             for a, b in itertools.pairwise(samples)
             if b.t > a.t
         ]
         if not accelerations:
-            return None
-        if kin.t - since < p.fc_refine_window_s:
-            return None
+            return
         i = min(range(len(accelerations)), key=lambda k: accelerations[k][0])
-        return self._confirm_contact(accelerations, i, kin)
-
-    def _confirm_contact(self, accelerations: list, i: int, kin: LegKinematics) -> GaitEvent:
-        """The impact's onset: back from the acceleration's minimum to where it first reached
-        ``fc_onset_fraction`` of it, interpolated between the two values around it."""
         level = self.params.fc_onset_fraction * accelerations[i][0]
         j = i
         while j > 0 and accelerations[j - 1][0] <= level:
             j -= 1
         t = accelerations[j][1]
         if j > 0:
-            (before, t_before, _, _), (at, t_at, _, _) = accelerations[j - 1], accelerations[j]
+            (before, t_before), (at, t_at) = accelerations[j - 1], accelerations[j]
             u = (level - before) / (at - before) if at != before else 0.0
             t = t_before + u * (t_at - t_before)
-        shank = _shank_at(self._history, t)
-        self._contact_from = None
-        self.phase = GaitPhase.STANCE
-        self._last_event_t = t
-        self._contact_shank = shank
-        return GaitEvent(EventKind.FOOT_CONTACT, t, kin.t, shank)
+        self.refined_contact = (t, _shank_at(self._history, t))
 
     # -- FootOff: the roll slowed to a share of its fastest ------------------------------------
     def _refined_foot_off(self, event: GaitEvent) -> GaitEvent:
@@ -127,12 +125,11 @@ class RefinedEventDetector(GaitEventDetector):
         fastest = min(s.foot_rate for s in samples)
         level = fraction * fastest
         start = min(range(len(samples)), key=lambda k: samples[k].foot_rate)
-        for a, b in zip(samples[start:], samples[start + 1 :], strict=False):
+        for a, b in itertools.pairwise(samples[start:]):
             if a.foot_rate < level <= b.foot_rate:
                 u = (level - a.foot_rate) / (b.foot_rate - a.foot_rate)
                 t = a.t + u * (b.t - a.t)
                 shank = a.shank_angle + u * (b.shank_angle - a.shank_angle)
-                self._last_event_t = t
                 return GaitEvent(EventKind.FOOT_OFF, t, event.t_detected, shank)
         return event
 

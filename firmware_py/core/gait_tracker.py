@@ -56,6 +56,9 @@ class GaitTracker:
         self.profile_params = profile_params or ProfileParams()
         detector = RefinedEventDetector if method == "refined" else GaitEventDetector
         self.detector = detector(event_params)
+        self._peak_fraction = (
+            self.profile_params.peak_stance_fraction if method == "refined" else None
+        )
         self.estimated = initial_profile(self.profile_params)  # G(n), latest estimate
         self.in_force = self.estimated  # the profile the controller uses this stride
         self.strides: list[StrideRecord] = []
@@ -94,7 +97,12 @@ class GaitTracker:
 
     def _on_foot_off(self, event: GaitEvent) -> None:
         contact = self.last_contact
-        stance = [s for s in self._samples if s.t <= event.t]
+        refined = getattr(self.detector, "refined_contact", None)
+        if contact is not None and refined is not None:
+            # the refined estimator: the stance as the ground had it, from the impact's onset
+            contact = GaitEvent(EventKind.FOOT_CONTACT, refined[0], contact.t_detected, refined[1])
+        start = contact.t if contact is not None else float("-inf")
+        stance = [s for s in self._samples if start <= s.t <= event.t]
         while self._samples and self._samples[0].t <= event.t:
             self._samples.popleft()
         if contact is None or not stance:
@@ -104,8 +112,11 @@ class GaitTracker:
             theta_fo=event.shank_angle,
             shank=tuple(s.shank_angle for s in stance),
             dorsiflexion=tuple(s.dorsiflexion for s in stance),
+            times=tuple(s.t for s in stance),
+            t_fc=contact.t,
+            t_fo=event.t,
         )
-        estimate = update_profile(self.estimated, window, self.profile_params)
+        estimate = update_profile(self.estimated, window, self.profile_params, self._peak_fraction)
         self.estimated = estimate.updated
         self.strides.append(
             StrideRecord(
