@@ -59,7 +59,6 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "max_sigma": (0.1, 90.0),
         "mdf_smoothing_samples": (1, 51),
         "mdf_tie_tolerance_deg": (0.0, 10.0),
-        "peak_stance_fraction": (0.3, 0.95),
     },
     "events": {
         "fc_hysteresis_deg": (0.1, 30.0),
@@ -71,9 +70,15 @@ RANGES: dict[str, dict[str, tuple[float, float]]] = {
         "fo_min_shank_travel_deg": (0.0, 90.0),
         "fo_max_pitch_deg": (-60.0, 60.0),
         "min_stance_s": (0.0, 2.0),
+    },
+    "estimator": {
         "fc_onset_fraction": (0.05, 1.0),
         "fc_refine_window_s": (0.02, 0.5),
         "fo_recovery_fraction": (0.1, 1.0),
+        "peak_stance_fraction": (0.3, 0.95),
+        "sigma1_divisor": (1.0, 8.0),
+        "sigma2_divisor": (1.0, 8.0),
+        "fall_time_divisor": (0.5, 8.0),
     },
     "stance": {
         "k_all": (0.1, 1000.0),
@@ -249,17 +254,23 @@ DERIVED_FROM_DEVICE = ("k_all", "admittance_b")
 
 
 def _estimator(table: Any) -> EstimatorParams:
-    """``[estimator] method = "paper" | "refined"``."""
+    """``[estimator] method = "paper" | "refined"``, and the refined one's numbers."""
     if not isinstance(table, dict):
         raise ConfigError(f"'estimator' must be a table, got {type(table).__name__}")
-    for key in table.keys() - {"method"}:
-        raise ConfigError(f"unknown key 'estimator.{key}' (allowed: method)")
     method = table.get("method", "paper")
     if method not in ESTIMATOR_METHODS:
         raise ConfigError(
             f"'estimator.method' = {method!r} is not one of {', '.join(ESTIMATOR_METHODS)}"
         )
-    return EstimatorParams(method)
+    numbers = {}
+    for key, value in table.items():
+        if key == "method":
+            continue
+        if key not in RANGES["estimator"]:
+            allowed = ", ".join(["method", *sorted(RANGES["estimator"])])
+            raise ConfigError(f"unknown key 'estimator.{key}' (allowed: {allowed})")
+        numbers[key] = _number("estimator", key, value)
+    return EstimatorParams(method, **numbers)
 
 
 def _device(table: Any) -> DeviceModel:

@@ -75,11 +75,6 @@ class ProfileParams:
     # the assistance plantarflexes the ankle by up to F r / k (~1.9 deg at 15 % BW) at push-off,
     # which can sink the push-off peak under the bump.
     mdf_tie_tolerance_deg: float = 2.0
-    # The refined estimator's peak (``[estimator] method = "refined"``): the shank angle at
-    # this share of the stance's duration, where the plantarflexion moment peaks in walking on
-    # every condition of ../shared/gait (0.76-0.80), and which in running falls in the shank's
-    # late-stance plateau, at the peak's angle too. Chosen on the development recordings.
-    peak_stance_fraction: float = 0.78
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,14 +99,6 @@ class GaitEventParams:
     # pitch-down at a shank angle near the contact's (push-off comes 40-70 deg later).
     fo_min_shank_travel_deg: float = 20.0
     min_stance_s: float = 0.15
-    # The refined timing (``[estimator] method = "refined"``, firmware_py.core.
-    # gait_events_refined): the contact at the impact's onset, where the foot's forefoot-down
-    # acceleration first reached this share of its minimum within the window after the pitch
-    # maximum; the foot-off where the roll has slowed to this share of its fastest. Chosen on
-    # the development recordings only (see that module).
-    fc_onset_fraction: float = 0.8
-    fc_refine_window_s: float = 0.08
-    fo_recovery_fraction: float = 0.88
 
 
 #: the estimator methods ``[estimator] method`` selects: the paper's, and issue 14's refinement
@@ -120,12 +107,37 @@ ESTIMATOR_METHODS = ("paper", "refined")
 
 @dataclass(frozen=True, slots=True)
 class EstimatorParams:
-    """Which estimator reads the IMUs: ``paper`` (Data File S2 as printed) or ``refined``
-    (issue 14: the events' times refined toward the force plate's,
-    ``firmware_py.core.gait_events_refined``, and the peak at ``peak_stance_fraction`` of the
-    stance, ``firmware_py.core.estimator``; the control's switching as the paper's)."""
+    """Which estimator reads the IMUs (issue 14), and the refined one's numbers.
+
+    ``paper``: Data File S2 as printed. ``refined``: the paper's events, their times refined
+    toward the force plate's (``firmware_py.core.gait_events_refined``), the peak placed in the
+    stance's time, Eqs. 2-3's widths wider, and the falling half in time where the shank stops
+    (``firmware_py.core.estimator``, ``firmware_py.core.profile``); the control's switching stays
+    the paper's. Every number below was chosen on the development recordings of
+    ``../shared/gait`` only (``jobs/replay_score.py``; the README has both sets' figures)."""
 
     method: str = "paper"
+    # the contact at the impact's onset: where the foot's forefoot-down angular acceleration
+    # first reached this share of its minimum, within this window after the maximum pitch
+    fc_onset_fraction: float = 0.8
+    fc_refine_window_s: float = 0.08
+    # the foot-off where the foot's roll has slowed to this share of its fastest
+    fo_recovery_fraction: float = 0.88
+    # mu's target: the shank angle at this share of the stance's duration (where the
+    # plantarflexion moment peaks in walking, 0.76-0.80; running's shank plateaus there)
+    peak_stance_fraction: float = 0.78
+    # Eqs. 2-3 with these divisors in place of 4: the moment rises from early stance and falls
+    # until the toe-off, wider than the paper's halves
+    sigma1_divisor: float = 3.5
+    sigma2_divisor: float = 2.0
+    # the falling half in time as well: past mu, the force also falls as a Gaussian in time
+    # whose sigma is the last stride's time from mu to the foot-off over this divisor, and
+    # the lower of the two is given (in running the shank stops at mu while the moment falls)
+    fall_time_divisor: float = 2.0
+
+    @property
+    def refined(self) -> bool:
+        return self.method == "refined"
 
     def __post_init__(self) -> None:
         if self.method not in ESTIMATOR_METHODS:

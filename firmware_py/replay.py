@@ -21,7 +21,6 @@ import numpy as np
 
 from firmware_py.core.angles import LegKinematics
 from firmware_py.core.gait_tracker import GaitTracker, StrideRecord
-from firmware_py.core.profile import desired_force
 from firmware_py.params import GRAVITY, ControllerParams
 
 REQUIRED_COLUMNS = ("t", "shank_angle", "foot_angle")
@@ -130,7 +129,7 @@ def replay(
         else smooth_derivative(foot, 1.0 / rate)
     )
     columns = (shank, shank_rate, foot, foot_rate)
-    tracker = GaitTracker(params.profile, params.events, params.estimator.method)
+    tracker = GaitTracker(params.profile, params.events, params.estimator)
     amplitude = (
         params.profile.assist_fraction * body_mass_kg * GRAVITY
         if body_mass_kg is not None
@@ -163,7 +162,7 @@ def smooth_derivative(y: np.ndarray, dt: float, half_width: int = 3) -> np.ndarr
 
 def _sample(tracker: GaitTracker, t: float, shank: float, amplitude: float | None) -> dict:
     stance = tracker.in_stance
-    normalized = desired_force(shank, 1.0, tracker.in_force) if stance else 0.0
+    normalized = tracker.desired_force_and_rate(t, shank, 0.0, 1.0)[0] if stance else 0.0
     sample = {
         "t": round(t, 6),
         "phase": "stance" if stance else "swing",

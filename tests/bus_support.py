@@ -91,12 +91,13 @@ class KernelTimedMemoryBus(MemoryBus):
 
     One thread carries the HIL's work too: a SYNC that fires runs the emulated nodes inside the
     master's ``recv`` (the rig's work at a stride's start takes several ms), which a separate
-    HIL process would not cost it. So the timer runs ``slowdown`` times slower than asked (3:
-    a SYNC every 3 ms of wall clock): the master answers its SYNCs within the drives' margin
-    (their heartbeat consumer allows 10 SYNCs, the master beats every 5), as on hardware,
-    where SCHED_FIFO is what keeps it that punctual."""
+    HIL process would not cost it. So the timer runs ``slowdown`` times slower than asked (5:
+    a SYNC every 5 ms of wall clock): the master answers its SYNCs within the drives' margin
+    (their heartbeat consumer allows 10 SYNCs, the master beats every 5: a stall of 25 ms
+    here) on a shared machine, as on hardware, where SCHED_FIFO is what keeps it punctual
+    at 1 ms."""
 
-    def __init__(self, channel: str, slowdown: float = 3.0, **kwargs) -> None:
+    def __init__(self, channel: str, slowdown: float = 5.0, **kwargs) -> None:
         super().__init__(channel, **kwargs)
         self.slowdown = slowdown
         self._timer_bus: MemoryBus | None = None

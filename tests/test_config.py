@@ -59,6 +59,7 @@ def test_custom_subject_table():
         ({"estimator": {"method": "magic"}}, r"'estimator.method' = 'magic' is not one of"),
         ({"estimator": {"kind": "paper"}}, r"unknown key 'estimator.kind'"),
         ({"estimator": "refined"}, r"'estimator' must be a table"),
+        ({"estimator": {"sigma2_divisor": 0.2}}, r"'estimator.sigma2_divisor' = 0.2 is outside"),
     ],
 )
 def test_bad_values_name_the_key_and_the_range(doc, message):
@@ -98,3 +99,5 @@ def test_every_parameter_can_be_set_within_its_range():
 def test_the_estimator_is_the_papers_unless_the_file_says():
     assert params_from_dict({}).estimator.method == "paper"
     assert params_from_dict({"estimator": {"method": "refined"}}).estimator.method == "refined"
+    tuned = params_from_dict({"estimator": {"method": "refined", "peak_stance_fraction": 0.7}})
+    assert tuned.estimator.refined and tuned.estimator.peak_stance_fraction == 0.7

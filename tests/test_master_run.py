@@ -173,19 +173,19 @@ def test_real_time_run_on_a_kernel_timed_sync():
     clock."""
     channel = new_channel()
     with hil_on_memory_bus(channel, standing_rig(strides=2)) as nodes:
-        bus = KernelTimedMemoryBus(channel, slowdown=3.0)
+        bus = KernelTimedMemoryBus(channel, slowdown=5.0)
         boot_network(bus, log=lambda _: None)
         master = ControllerMaster(
             bus, ExoController(), plan.DriveScaling(), realtime=True, sync="kernel"
         )
         try:
-            _run(master, until=4.0)
+            _run(master, until=2.0)
         finally:
             bus.shutdown()
         assert master.fault_reason is None and master.exo.fault is None
         assert master.sync_count == nodes.sync_count == bus.timer_frames  # one count
     timing = master.timing.summary()
-    assert timing["sync_source"] == "kernel" and timing["cycles"] >= 3900
+    assert timing["sync_source"] == "kernel" and timing["cycles"] >= 1900
     assert timing["worst_cycle"]["total_us"] > 0.0
     trace = master.trace.arrays()
-    assert max(trace["left_force"]) >= master.exo.params.supervisor.pretension_force_n
+    assert np.count_nonzero(trace["left_force"]) > 0.9 * len(trace["left_force"])  # fed

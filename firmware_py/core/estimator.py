@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from firmware_py.core.profile import GaussianProfile
-from firmware_py.params import ProfileParams
+from firmware_py.params import EstimatorParams, ProfileParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,11 +101,12 @@ def update_profile(
     previous: GaussianProfile,
     window: StanceWindow,
     params: ProfileParams,
-    peak_at_stance_fraction: float | None = None,
+    refined: EstimatorParams | None = None,
 ) -> StrideEstimate:
-    """One stride's update (Data File S2 lines 11-19). ``peak_at_stance_fraction``: the
-    refined estimator's peak, the shank angle at that share of the stance's duration instead of
-    at the maximum dorsiflexion (``firmware_py.core.gait_events_refined``)."""
+    """One stride's update (Data File S2 lines 11-19). ``refined``: the refined estimator's
+    numbers: the peak at the shank angle ``peak_stance_fraction`` of the way through the
+    stance's duration instead of at the maximum dorsiflexion, and Eqs. 2-3 with
+    ``sigma1_divisor`` and ``sigma2_divisor`` in place of 4."""
     if not window.shank or len(window.shank) != len(window.dorsiflexion):
         return StrideEstimate(
             window.theta_fc,
@@ -116,12 +117,14 @@ def update_profile(
             False,
             "empty stance window",
         )
-    if peak_at_stance_fraction is not None and window.times:
-        theta_mdf = window.shank_at_stance_fraction(peak_at_stance_fraction)
+    divisor1, divisor2 = 4.0, 4.0  # Eqs. 2-3 as printed
+    if refined is not None and window.times:
+        theta_mdf = window.shank_at_stance_fraction(refined.peak_stance_fraction)
+        divisor1, divisor2 = refined.sigma1_divisor, refined.sigma2_divisor
     else:
         theta_mdf = window.theta_mdf(params.mdf_smoothing_samples, params.mdf_tie_tolerance_deg)
-    sigma1_target = _narrowest((theta_mdf - window.theta_fc) / 4.0, params)  # Eq. 2
-    sigma2_target = _narrowest((window.theta_fo - theta_mdf) / 4.0, params)  # Eq. 3
+    sigma1_target = _narrowest((theta_mdf - window.theta_fc) / divisor1, params)  # Eq. 2
+    sigma2_target = _narrowest((window.theta_fo - theta_mdf) / divisor2, params)  # Eq. 3
     d_sigma1 = sigma1_target - previous.sigma1
     d_sigma2 = sigma2_target - previous.sigma2
     d_mu = theta_mdf - previous.mu

@@ -23,7 +23,7 @@ So ``RefinedEventDetector`` finds each event as the paper's detector does (the s
 the same gates and hysteresis: no stride is found or lost that the paper's would not, and the
 leg controller's stance and swing switch at the paper's moments), and times it for the
 estimator at the refined moment (the refined estimator's third part, its peak at 78 % of the
-stance's duration, is ``ProfileParams.peak_stance_fraction`` in ``core/estimator.py``):
+stance's duration, is ``EstimatorParams.peak_stance_fraction`` in ``core/estimator.py``):
 
 * **FootContact**: confirmed as the paper's (the stance begins there); the detector keeps
   reading the foot's angular acceleration (from consecutive gyroscope samples) for
@@ -49,7 +49,7 @@ from firmware_py.core.gait_events import (
     GaitEvent,
     GaitEventDetector,
 )
-from firmware_py.params import GaitEventParams
+from firmware_py.params import EstimatorParams, GaitEventParams
 
 #: samples kept for the refinements: the window after a maximum and a push-off's roll
 HISTORY_SAMPLES = 64
@@ -65,22 +65,25 @@ class RefinedEventDetector(GaitEventDetector):
     *times* the estimator uses: the contact's (``refined_contact``, known
     ``fc_refine_window_s`` after the maximum) and the foot-off's (the event's ``t``)."""
 
-    def __init__(self, params: GaitEventParams | None = None) -> None:
+    def __init__(
+        self, params: GaitEventParams | None = None, refined: EstimatorParams | None = None
+    ) -> None:
         super().__init__(params)
+        self.refined = refined or EstimatorParams(method="refined")
         self._history: deque[LegKinematics] = deque(maxlen=HISTORY_SAMPLES)
         self._contact_from: float | None = None  # the paper's contact, while the impact is sought
         #: (time, shank angle) of this stance's contact at the impact's onset; None until found
         self.refined_contact: tuple[float, float] | None = None
 
     def reset(self) -> None:
-        self.__init__(self.params)
+        self.__init__(self.params, self.refined)
 
     def step(self, kin: LegKinematics) -> GaitEvent | None:
         self._history.append(kin)
         event = super().step(kin)
         pending = self._contact_from
         if pending is not None and (
-            kin.t - pending >= self.params.fc_refine_window_s
+            kin.t - pending >= self.refined.fc_refine_window_s
             or (event is not None and event.kind is EventKind.FOOT_OFF)
         ):
             self._find_impact(pending)
@@ -105,7 +108,7 @@ class RefinedEventDetector(GaitEventDetector):
         if not accelerations:
             return
         i = min(range(len(accelerations)), key=lambda k: accelerations[k][0])
-        level = self.params.fc_onset_fraction * accelerations[i][0]
+        level = self.refined.fc_onset_fraction * accelerations[i][0]
         j = i
         while j > 0 and accelerations[j - 1][0] <= level:
             j -= 1
@@ -118,7 +121,7 @@ class RefinedEventDetector(GaitEventDetector):
 
     # -- FootOff: the roll slowed to a share of its fastest ------------------------------------
     def _refined_foot_off(self, event: GaitEvent) -> GaitEvent:
-        fraction = self.params.fo_recovery_fraction
+        fraction = self.refined.fo_recovery_fraction
         samples = [s for s in self._history if s.t >= event.t - 0.5 * self._dt]
         if not samples:
             return event

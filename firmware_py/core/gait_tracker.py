@@ -22,8 +22,12 @@ from firmware_py.core.estimator import (
 )
 from firmware_py.core.gait_events import EventKind, GaitEvent, GaitEventDetector, GaitPhase
 from firmware_py.core.gait_events_refined import RefinedEventDetector
-from firmware_py.core.profile import GaussianProfile
-from firmware_py.params import GaitEventParams, ProfileParams
+from firmware_py.core.profile import (
+    FallInTime,
+    GaussianProfile,
+    desired_force_and_rate_with_fall,
+)
+from firmware_py.params import EstimatorParams, GaitEventParams, ProfileParams
 
 #: Samples kept at most (10 s at 100 Hz): a leg standing still does not grow the buffer.
 MAX_BUFFERED_SAMPLES = 1000
@@ -50,14 +54,15 @@ class GaitTracker:
         self,
         profile_params: ProfileParams | None = None,
         event_params: GaitEventParams | None = None,
-        method: str = "paper",
+        estimator: EstimatorParams | None = None,
     ) -> None:
-        """``method``: ``paper`` or ``refined`` (``firmware_py.params.EstimatorParams``)."""
+        """``estimator``: the paper's (default) or the refined one (``EstimatorParams``)."""
         self.profile_params = profile_params or ProfileParams()
-        detector = RefinedEventDetector if method == "refined" else GaitEventDetector
-        self.detector = detector(event_params)
-        self._peak_fraction = (
-            self.profile_params.peak_stance_fraction if method == "refined" else None
+        self.estimator = estimator or EstimatorParams()
+        self.detector: GaitEventDetector = (
+            RefinedEventDetector(event_params, self.estimator)
+            if self.estimator.refined
+            else GaitEventDetector(event_params)
         )
         self.estimated = initial_profile(self.profile_params)  # G(n), latest estimate
         self.in_force = self.estimated  # the profile the controller uses this stride
@@ -66,6 +71,10 @@ class GaitTracker:
         self.latest: LegKinematics | None = None
         self._samples: deque[LegKinematics] = deque(maxlen=MAX_BUFFERED_SAMPLES)
         self._stride_profile = self.in_force
+        # the refined estimator's falling half in time: when the shank reached mu in this
+        # stance, and the last stride's time from there to its foot-off
+        self._t_peak: float | None = None
+        self._last_fall_s: float | None = None
 
     @property
     def phase(self) -> GaitPhase:
@@ -79,6 +88,8 @@ class GaitTracker:
         """Feed one IMU sample; returns the gait event it confirmed, if any."""
         self.latest = kin
         self._samples.append(kin)
+        if self._t_peak is None and self.in_stance and kin.shank_angle >= self.in_force.mu:
+            self._t_peak = kin.t
         event = self.detector.step(kin)
         if event is None:
             return None
@@ -88,8 +99,25 @@ class GaitTracker:
             self._on_foot_off(event)
         return event
 
+    def fall_in_time(self) -> FallInTime | None:
+        """The refined estimator's falling half in time for this stance, once the shank has
+        reached mu (None: the paper's estimator, or not yet, or no stride before)."""
+        if not self.estimator.refined or self._t_peak is None or not self._last_fall_s:
+            return None
+        return FallInTime(self._t_peak, self._last_fall_s / self.estimator.fall_time_divisor)
+
+    def desired_force_and_rate(
+        self, t: float, theta: float, theta_rate: float, amplitude: float
+    ) -> tuple[float, float]:
+        """F_des and its time derivative with the profile in force (Eqs. 1 and 13), and the
+        refined estimator's falling half in time where it applies."""
+        return desired_force_and_rate_with_fall(
+            theta, theta_rate, t, amplitude, self.in_force, self.fall_in_time()
+        )
+
     def _on_foot_contact(self, event: GaitEvent) -> None:
         self.last_contact = event
+        self._t_peak = None
         self.in_force = self.estimated
         self._stride_profile = self.in_force
         while self._samples and self._samples[0].t < event.t:
@@ -101,6 +129,9 @@ class GaitTracker:
         if contact is not None and refined is not None:
             # the refined estimator: the stance as the ground had it, from the impact's onset
             contact = GaitEvent(EventKind.FOOT_CONTACT, refined[0], contact.t_detected, refined[1])
+        if self._t_peak is not None and event.t > self._t_peak:
+            self._last_fall_s = event.t - self._t_peak
+        self._t_peak = None
         start = contact.t if contact is not None else float("-inf")
         stance = [s for s in self._samples if start <= s.t <= event.t]
         while self._samples and self._samples[0].t <= event.t:
@@ -116,7 +147,8 @@ class GaitTracker:
             t_fc=contact.t,
             t_fo=event.t,
         )
-        estimate = update_profile(self.estimated, window, self.profile_params, self._peak_fraction)
+        refined = self.estimator if self.estimator.refined else None
+        estimate = update_profile(self.estimated, window, self.profile_params, refined)
         self.estimated = estimate.updated
         self.strides.append(
             StrideRecord(

@@ -20,7 +20,6 @@ from firmware_py.core.angles import LegKinematics
 from firmware_py.core.gait_events import EventKind, GaitEvent
 from firmware_py.core.gait_tracker import GaitTracker
 from firmware_py.core.prediction import AnglePredictor
-from firmware_py.core.profile import desired_force_and_rate
 from firmware_py.core.stance import StanceForceController
 from firmware_py.core.supervisor import (
     ENABLED_MODES,
@@ -83,7 +82,7 @@ class LegController:
         self.params = params
         self._sup = params.supervisor
         self.name = name
-        self.tracker = GaitTracker(params.profile, params.events, params.estimator.method)
+        self.tracker = GaitTracker(params.profile, params.events, params.estimator)
         self.stance = StanceForceController(params.stance)
         stance = params.stance
         self.swing = SwingController(params.swing, stance.k_all, admittance_b=stance.admittance_b)
@@ -370,7 +369,7 @@ class LegController:
         if self._await_contact or self.phases_inverted:
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
         if stance:
-            return self._stance_step(dt, fb, theta)
+            return self._stance_step(t, dt, fb, theta)
         taut = self.tendon.taut_position(self.df_predictor.angle)
         r = self.tendon.lever_arm_mm * DEG
         # the feedforward follows the integrated angle (rate and correction, or the set point
@@ -434,7 +433,7 @@ class LegController:
             return LegCommand(0.0, False, self.mode, self.tracker.in_stance)
         return LegCommand(sup.pretension_speed_mm_s, True, self.mode, self.tracker.in_stance)
 
-    def _stance_step(self, dt: float, fb: DriveFeedback, theta: float) -> LegCommand:
+    def _stance_step(self, t: float, dt: float, fb: DriveFeedback, theta: float) -> LegCommand:
         kin = self.tracker.latest
         assert kin is not None
         if self._migration_pending and fb.force_n >= MIGRATION_SAMPLE_FORCE_N:
@@ -451,8 +450,8 @@ class LegController:
                 self.tendon = self.tendon.with_migration(m)
                 self._migration_samples.clear()
                 self._migration_pending = False
-        f_des, f_des_rate = desired_force_and_rate(
-            theta, self.shank_predictor.rate, self.params.amplitude_n, self.tracker.in_force
+        f_des, f_des_rate = self.tracker.desired_force_and_rate(
+            t, theta, self.shank_predictor.rate, self.params.amplitude_n
         )
         cmd = self.stance.step(
             dt,

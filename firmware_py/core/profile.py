@@ -46,3 +46,38 @@ def desired_force_and_rate(
     s2 = sigma * sigma
     force = amplitude * math.exp(-(d * d) / (2.0 * s2))
     return force, force * (-d / s2) * theta_rate
+
+
+@dataclass(frozen=True, slots=True)
+class FallInTime:
+    """The refined estimator's falling half in time (``EstimatorParams.fall_time_divisor``):
+    from ``t_peak``, when the shank reached mu in this stance, a half-Gaussian in time of width
+    ``sigma_s``. Where the shank stops turning past mu (running's late stance), the angle's
+    half stays near the peak while the moment falls to the toe-off: the lower of the two
+    halves is given. (Holding the angle's half at the shank's furthest angle since the peak,
+    so that a wavering shank cannot raise the force again, was tried: r fell from 0.92 to 0.85
+    for a runner, and the rig tracked no better.)"""
+
+    t_peak: float
+    sigma_s: float
+
+
+def desired_force_and_rate_with_fall(
+    theta: float,
+    theta_rate: float,
+    t: float,
+    amplitude: float,
+    profile: GaussianProfile,
+    fall: FallInTime | None,
+) -> tuple[float, float]:
+    """(F_des, dF_des/dt): Eqs. 1 and 13, or, past the peak and where it is lower, the
+    falling half in time with its own time derivative."""
+    force, rate = desired_force_and_rate(theta, theta_rate, amplitude, profile)
+    if fall is None or t <= fall.t_peak:
+        return force, rate
+    d = t - fall.t_peak
+    s2 = fall.sigma_s * fall.sigma_s
+    in_time = amplitude * math.exp(-(d * d) / (2.0 * s2))
+    if in_time >= force:
+        return force, rate
+    return in_time, in_time * (-d / s2)
