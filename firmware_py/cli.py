@@ -240,6 +240,7 @@ def _paper_study(args: argparse.Namespace, name: str, files: str, **options) -> 
             subject=args.subject,
             device=args.device,
             workers=args.jobs,
+            estimator=args.estimator,
             **options,
         )
     except ExperimentError as exc:
@@ -522,6 +523,7 @@ def _add_walker(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--subject", choices=sorted(SUBJECTS), default="P1")
     _add_device(p)
+    _add_estimator_option(p)
 
 
 def _add_study_outputs(p: argparse.ArgumentParser, name: str, json_help: str | None = None) -> None:

@@ -67,6 +67,7 @@ def test_short_session1_bout(tmp_path):
         # assisting: well under the ~50 % a slack cable would leave in level walking
         assert 0.0 < leg["rmse_percent_mean"] < 25.0
     assert report["identification"]["identified"]["k_all_n_per_mm"] > 0
+    assert report["estimator"] == "paper"  # the default, named in the report
     write_outputs(report, tmp_path)
     assert (tmp_path / "fig6_LW.png").stat().st_size > 10_000
     assert (tmp_path / "parameters.png").is_file()

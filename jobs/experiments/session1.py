@@ -81,10 +81,11 @@ def run_session1(
     device: str = "nominal",
     duration_s: float = SESSION1_DURATION_S,
     workers: int | None = None,
+    estimator: str | None = None,
     activities: Sequence[str] = tuple(SESSION1),
 ) -> dict[str, Any]:
     """Identify the device, walk every activity, and return ``metrics.json``'s content."""
-    base = study_base(out_dir, seed, subject, device)
+    base = study_base(out_dir, seed, subject, device, estimator)
     bouts = [_activity_options(base, a, duration_s) for a in activities]
     return {
         **run_study(

@@ -67,10 +67,11 @@ def run_session2(
     subject: str = "P1",
     device: str = "nominal",
     workers: int | None = None,
+    estimator: str | None = None,
     activities: Sequence[str] = tuple(SESSION2),
     gait_cycles: int = GAIT_CYCLES,
 ) -> dict[str, Any]:
-    base = study_base(out_dir, seed, subject, device)
+    base = study_base(out_dir, seed, subject, device, estimator)
     bouts = perturbed_bouts(base, SESSION2, activities, gait_cycles, "session2")
     return {
         **run_study(

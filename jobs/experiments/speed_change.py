@@ -40,10 +40,11 @@ def run_speed_change(
     subject: str = "P1",
     device: str = "nominal",
     workers: int | None = None,
+    estimator: str | None = None,
     activities: Sequence[str] = tuple(SESSION1),
     gait_cycles: int = GAIT_CYCLES,
 ) -> dict[str, Any]:
-    base = study_base(out_dir, seed, subject, device)
+    base = study_base(out_dir, seed, subject, device, estimator)
     bouts = perturbed_bouts(base, SESSION1, activities, gait_cycles, "slow")
     return run_study(
         base,

@@ -52,11 +52,16 @@ class StudyJob:
     out_dir: Path
 
 
-def study_base(out_dir: Path, seed: int, subject: str, device: str) -> RunOptions:
+def study_base(
+    out_dir: Path, seed: int, subject: str, device: str, estimator: str | None = None
+) -> RunOptions:
     """A study's folder, made, and the options every bout starts from: the device, the
-    subject and the seed at session 1's assistance."""
+    subject and the seed at session 1's assistance, and the gait estimator (None: the
+    paper's)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    return RunOptions(device=device, seed=seed, subject=subject, assist=SESSION1_ASSIST)
+    return RunOptions(
+        device=device, seed=seed, subject=subject, assist=SESSION1_ASSIST, estimator=estimator
+    )
 
 
 def run_study(
@@ -78,6 +83,7 @@ def run_study(
         "seed": base.seed,
         "subject": base.subject,
         "assist": base.assist,
+        "estimator": params.estimator.method,
         **settings,
         **record,
         "activities": {job.activity: r for job, r in zip(jobs, results, strict=True)},
