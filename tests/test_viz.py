@@ -1,5 +1,6 @@
 """The Rerun listener: a recorded bus log into an .rrd, read back with Rerun's own reader."""
 
+import itertools
 import shutil
 
 import can
@@ -20,11 +21,15 @@ def recorded_run(tmp_path_factory):
     return out
 
 
-def _read_rrd(path):
-    """Every column of the recording on the bus_time timeline, through Rerun's catalog."""
+def _read_rrd(path, tombstones=False):
+    """Every column of the recording on the bus_time timeline, through Rerun's catalog (with
+    ``tombstones``, the clears too)."""
     with rr.server.Server(host="127.0.0.1", port=0, datasets={"run": [str(path)]}) as server:
-        dataset = server.client().get_dataset("run")
-        return dataset.reader(index="bus_time").to_arrow_table()
+        client = server.client()
+        dataset = client.get_dataset("run")
+        return dataset.reader(
+            index="bus_time", include_tombstone_columns=tombstones
+        ).to_arrow_table()
 
 
 def _rows(table, entity, component):
@@ -59,7 +64,6 @@ def test_rrd_holds_every_frame_the_log_holds(recorded_run, tmp_path, capsys):
     assert _rows(table, "/left/moment", "Scalars:scalars") > 0  # from the run's hil.npz
     for path in ("/left/events", "/left/mode", "/left/drive/state", "/bus/nmt_changes"):
         assert _rows(table, path, "TextLog:text") > 0, path
-    assert "/left/force_vs_shank/last:LineStrips2D:strips" in table.schema.names
     assert any(n.startswith("/bus/frames_per_s/loadcell:") for n in table.schema.names)
 
 
@@ -101,3 +105,38 @@ def test_run_with_viz_writes_a_recording(tmp_path):
     run_job(RunOptions(gait_cycles=1, out_dir=out, viz=True))  # hub: a live listener process
     table = _read_rrd(out / "run.rrd")
     assert _rows(table, "/left/force/measured", "Scalars:scalars") > 1000
+
+
+def test_force_over_shank_shows_the_stride_under_the_cursor(recorded_run, tmp_path):
+    """Issue 15: one entity per stride, both curves in it, logged at its first stance sample
+    and cleared at the next contact: at any time the view holds the stride under the cursor
+    and no other (from a log the stride is complete there already)."""
+    rrd = tmp_path / "run.rrd"
+    assert main(["viz", str(recorded_run / "bus.log"), "--save", str(rrd)]) == 0
+    table = _read_rrd(rrd, tombstones=True)
+    times = table["bus_time"].to_pylist()
+    for side in ("left", "right"):
+        prefix = f"/{side}/force_vs_shank/stride_"
+        strides = sorted({n.split(":")[0] for n in table.schema.names if n.startswith(prefix)})
+        assert strides, f"no stride of the {side} leg"
+        assert strides == [f"{prefix}{k:03d}" for k in range(len(strides))]
+        shown = []
+        for entity in strides:
+            rows = [
+                (times[i], v)
+                for i, v in enumerate(table[f"{entity}:LineStrips2D:strips"].to_pylist())
+                if v
+            ]
+            clears = [
+                times[i]
+                for i, v in enumerate(table[f"{entity}:Clear:is_recursive"].to_pylist())
+                if v is not None
+            ]
+            assert len(rows) == 1 and len(clears) == 1, entity
+            (start, strips), (end,) = rows[0], clears
+            assert len(strips) == 2 and all(len(s) > 2 for s in strips), entity  # both curves
+            assert start < end, entity
+            shown.append((start, end))
+        # one at a time: each stride's span ends before the next one's begins
+        for (_, end), (start, _) in itertools.pairwise(shown):
+            assert end <= start

@@ -94,7 +94,7 @@ def visualize_live(
     """Decode frames as they arrive until ``should_stop()``, or ``idle_stop_s`` after the
     network was stopped (NMT Stop to all) and went quiet. With ``lockstep`` the bus time is
     the SYNC count (simulated time), as in a lock-step run's log, not the arrival time."""
-    decoder = BusDecoder()
+    decoder = BusDecoder(live=True)
     syncs = 0
     next_flush = time.monotonic() + FLUSH_S
     stopped_at: float | None = None

@@ -15,7 +15,10 @@ Entity paths (documented in the README)::
 
     /{left,right}/angles/{shank,foot,dorsiflexion}      deg, 100 Hz
     /{left,right}/force/{desired,measured}              N, 100 Hz / 1 kHz
-    /{left,right}/force_vs_shank/{current,last}         the stride's force over shank angle
+    /{left,right}/force_vs_shank/stride_NNN             one stride's force over shank angle,
+                                                        from its first stance sample to the
+                                                        next contact (``StrideCurve``)
+    /{left,right}/force_vs_shank/current                live only: the stride under way
     /{left,right}/velocity/{command,feedback,feedforward}   mm/s
     /{left,right}/profile/{mu,sigma1,sigma2}            deg, per stride
     /{left,right}/events                                foot contact, foot-off (text)
@@ -47,16 +50,29 @@ NMT_NAMES = {0: "BOOT-UP", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL
 MODE_NAMES = [m.name for m in Mode]
 
 
+@dataclass(frozen=True)
+class StrideCurve:
+    """One stride's force over shank angle (the paper's Fig. 6, lower row): from the first
+    stance sample to the next foot contact, (shank deg, measured N, desired N) per sample."""
+
+    side: str
+    index: int  # counted per leg from 0
+    t_start: float
+    t_end: float
+    points: tuple[tuple[float, float, float], ...]
+
+
 @dataclass
 class Columns:
-    """What one ``drain`` returns: per entity, times and values."""
+    """What one ``drain`` returns: per entity, times and values; the strides completed."""
 
     scalars: dict[str, tuple[list[float], list[float]]] = field(default_factory=dict)
     texts: dict[str, tuple[list[float], list[str], list[str]]] = field(default_factory=dict)
     strips: dict[str, tuple[float, list[list[tuple[float, float]]]]] = field(default_factory=dict)
+    strides: list[StrideCurve] = field(default_factory=list)
 
     def empty(self) -> bool:
-        return not (self.scalars or self.texts or self.strips)
+        return not (self.scalars or self.texts or self.strips or self.strides)
 
 
 def node_of(cob_id: int) -> str:
@@ -74,7 +90,15 @@ def node_of(cob_id: int) -> str:
 
 
 class BusDecoder:
-    def __init__(self, scaling: plan.DriveScaling | None = None, bitrate: int = 1_000_000) -> None:
+    def __init__(
+        self,
+        scaling: plan.DriveScaling | None = None,
+        bitrate: int = 1_000_000,
+        live: bool = False,
+    ) -> None:
+        """``live``: the stride under way is sent as it grows (``force_vs_shank/current``);
+        from a log only the completed strides are, each at its own time."""
+        self.live = live
         self.scaling = scaling or plan.DriveScaling()
         self.bitrate = bitrate
         self.frames = 0
@@ -102,6 +126,9 @@ class BusDecoder:
         self._f_des = {s: 0.0 for s in SIDES}
         self._shank = {s: 0.0 for s in SIDES}
         self._stride: dict[str, list[tuple[float, float, float]]] = {s: [] for s in SIDES}
+        self._stride_start: dict[str, float] = {}
+        self._strides_done: dict[str, int] = {s: 0 for s in SIDES}
+        self._completed: list[StrideCurve] = []
         self._unknown_ids: set[int] = set()
         self._handlers = {plan.SYNC_COB_ID: self._on_sync}
         for p in plan.PDOS:
@@ -148,10 +175,13 @@ class BusDecoder:
         self._text("/bus/problems", t, message, "WARN")
 
     def drain(self) -> Columns:
-        out = Columns(dict(self._scalars), dict(self._texts), dict(self._strips))
+        out = Columns(
+            dict(self._scalars), dict(self._texts), dict(self._strips), list(self._completed)
+        )
         self._scalars.clear()
         self._texts.clear()
         self._strips.clear()
+        self._completed.clear()
         return out
 
     # -- helpers ----------------------------------------------------------------------------
@@ -301,8 +331,10 @@ class BusDecoder:
         if state & plan.STATE_FOOT_OFF:
             self._text(f"/{side}/events", t, "foot-off")
         if state & plan.STATE_STANCE:
+            if not self._stride[side]:
+                self._stride_start[side] = t
             self._stride[side].append((self._shank[side], self._force[side], f_des))
-            if len(self._stride[side]) % 10 == 0:
+            if self.live and len(self._stride[side]) % 10 == 0:
                 self._strips[f"/{side}/force_vs_shank/current"] = (t, self._curves(side))
 
     def _curves(self, side: str) -> list[list[tuple[float, float]]]:
@@ -310,8 +342,12 @@ class BusDecoder:
         return [[(s, f) for s, f, _ in points], [(s, d) for s, _, d in points]]
 
     def _close_stride(self, side: str, t: float) -> None:
-        if len(self._stride[side]) > 2:
-            self._strips[f"/{side}/force_vs_shank/last"] = (t, self._curves(side))
+        points = self._stride[side]
+        if len(points) > 2:
+            index = self._strides_done[side]
+            self._strides_done[side] = index + 1
+            start = self._stride_start[side]
+            self._completed.append(StrideCurve(side, index, start, t, tuple(points)))
         self._stride[side] = []
 
     def _on_profile(self, t: float, cob_id: int, data: bytes) -> None:

@@ -13,11 +13,25 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from firmware_py.monitor.decoder import SIDES, Columns
+from firmware_py.monitor.decoder import SIDES, Columns, StrideCurve
 
 TIMELINE = "bus_time"
 MEASURED_COLOR = (220, 50, 47)
 DESIRED_COLOR = (38, 139, 210)
+AXIS_COLOR = (150, 150, 150)
+
+# Force over shank angle is drawn in a 2D view, whose Y axis points down and which has no axes
+# of its own: the plot's coordinates are x = shank angle (deg) and y = -force * FORCE_SCALE,
+# so force goes up, 100 N spans 40 units beside 90 deg of shank, and the axes, their ticks
+# and their units are drawn as entities (``_axes``). Each stride is an entity of its own,
+# logged at its first stance sample and cleared at the next contact: at any time cursor the
+# view shows the stride under it (from a log the stride is complete there already), never an
+# older one and never two.
+FORCE_SCALE = 0.4
+SHANK_RANGE = (-30.0, 60.0)  # deg, the x axis
+FORCE_RANGE = (0.0, 140.0)  # N, the y axis
+SHANK_TICKS = range(-30, 61, 10)
+FORCE_TICKS = range(0, 141, 20)
 
 
 def blueprint() -> rrb.Blueprint:
@@ -38,7 +52,12 @@ def blueprint() -> rrb.Blueprint:
             rrb.Horizontal(
                 rrb.TimeSeriesView(origin=f"/{side}/profile", name=f"{side}: profile (deg)"),
                 rrb.Spatial2DView(
-                    origin=f"/{side}/force_vs_shank", name=f"{side}: force over shank angle"
+                    origin=f"/{side}/force_vs_shank",
+                    name=f"{side}: force (N) over shank angle (deg), the stride at the cursor",
+                    visual_bounds=rrb.VisualBounds2D(
+                        x_range=[SHANK_RANGE[0] - 12.0, SHANK_RANGE[1] + 6.0],
+                        y_range=[-FORCE_RANGE[1] * FORCE_SCALE - 8.0, 10.0],
+                    ),
                 ),
             ),
             rrb.TextLogView(
@@ -85,6 +104,66 @@ class RerunSink:
             self.rec.spawn(default_blueprint=bp)
         self._styled: set[str] = set()
         self.samples: dict[str, int] = {}
+        for side in SIDES:
+            self._axes(f"/{side}/force_vs_shank")
+
+    def _axes(self, origin: str) -> None:
+        """The force-over-shank plot's frame: axes with ticks and their values, the units, the
+        legend (static: at every time)."""
+        x0, x1 = SHANK_RANGE
+        top = -FORCE_RANGE[1] * FORCE_SCALE
+        tick = 1.2
+        lines = [[(x0, 0.0), (x1, 0.0)], [(x0, 0.0), (x0, top)]]
+        lines += [[(x, 0.0), (x, tick)] for x in SHANK_TICKS]
+        lines += [[(x0, -f * FORCE_SCALE), (x0 - tick, -f * FORCE_SCALE)] for f in FORCE_TICKS]
+        self.rec.log(
+            f"{origin}/axes/lines",
+            rr.LineStrips2D(lines, colors=[AXIS_COLOR], radii=[0.15]),
+            static=True,
+        )
+        labels = [(f"{x}", (x, 4.0)) for x in SHANK_TICKS]
+        labels += [(f"{f}", (x0 - 6.0, -f * FORCE_SCALE)) for f in FORCE_TICKS]
+        labels += [("shank angle (deg)", (x1 - 12.0, 8.0)), ("force (N)", (x0 - 6.0, top - 5.0))]
+        self.rec.log(
+            f"{origin}/axes/labels",
+            rr.Points2D(
+                [xy for _, xy in labels],
+                labels=[text for text, _ in labels],
+                colors=[AXIS_COLOR],
+                radii=[0.01],
+                show_labels=True,
+            ),
+            static=True,
+        )
+        self.rec.log(
+            f"{origin}/axes/legend",
+            rr.Points2D(
+                [(x1 - 18.0, top + 2.0), (x1 - 18.0, top + 6.0)],
+                labels=["measured", "desired"],
+                colors=[MEASURED_COLOR, DESIRED_COLOR],
+                radii=[0.8],
+                show_labels=True,
+            ),
+            static=True,
+        )
+
+    def send_stride(self, stride: StrideCurve) -> None:
+        """One stride's curves, shown from its start to the next contact (module comment)."""
+        path = f"/{stride.side}/force_vs_shank/stride_{stride.index:03d}"
+        measured = [(s, -f * FORCE_SCALE) for s, f, _ in stride.points]
+        desired = [(s, -d * FORCE_SCALE) for s, _, d in stride.points]
+        self.rec.set_time(TIMELINE, duration=stride.t_start)
+        self.rec.log(
+            path,
+            rr.LineStrips2D(
+                [measured, desired], colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35]
+            ),
+        )
+        self.rec.set_time(TIMELINE, duration=stride.t_end)
+        self.rec.log(path, rr.Clear(recursive=False))
+        # live, the stride under way was shown as it grew: it is this one now
+        self.rec.log(f"/{stride.side}/force_vs_shank/current", rr.Clear(recursive=False))
+        self.samples[path] = self.samples.get(path, 0) + 1
 
     def _style(self, path: str) -> None:
         if path in self._styled:
@@ -119,15 +198,16 @@ class RerunSink:
                 recording=self.rec,
             )
             self.samples[path] = self.samples.get(path, 0) + len(times)
-        for path, (t, strips) in cols.strips.items():
+        for path, (t, strips) in cols.strips.items():  # live: the stride under way
+            plotted = [[(s, -f * FORCE_SCALE) for s, f in strip] for strip in strips]
             self.rec.set_time(TIMELINE, duration=t)
             self.rec.log(
                 path,
-                rr.LineStrips2D(
-                    strips, colors=[MEASURED_COLOR, DESIRED_COLOR], labels=["measured", "desired"]
-                ),
+                rr.LineStrips2D(plotted, colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35]),
             )
             self.samples[path] = self.samples.get(path, 0) + 1
+        for stride in cols.strides:
+            self.send_stride(stride)
 
     def send_moment(self, t: np.ndarray, moments: dict[str, np.ndarray]) -> None:
         """The HIL's biological ankle moment (N m/kg), where a run's ground truth has it."""
