@@ -59,8 +59,10 @@ def test_rrd_holds_every_frame_the_log_holds(recorded_run, tmp_path, capsys):
         == counts[cob["IMU_LEFT"]] - CALIBRATION_SAMPLES + 1
     )
     assert _rows(table, "/right/profile/mu", "Scalars:scalars") == counts[cob["PROFILE_RIGHT"]]
-    assert _rows(table, "/bus/sync/period_ms", "Scalars:scalars") == counts[0x080] - 1
-    assert _rows(table, "/bus/nmt/drive_left", "Scalars:scalars") == counts[0x70A]
+    # a lock-step log: the SYNC is its clock, its period is not shown
+    assert "/bus/sync/period_ms:Scalars:scalars" not in table.schema.names
+    # a gap per heartbeat after the first (boot frames share t = 0: rows are distinct times)
+    assert _rows(table, "/bus/heartbeat_ms/drive_left", "Scalars:scalars") >= counts[0x70A] - 1
     assert _rows(table, "/left/moment", "Scalars:scalars") > 0  # from the run's hil.npz
     for path in ("/left/events", "/left/mode", "/left/drive/state", "/bus/nmt_changes"):
         assert _rows(table, path, "TextLog:text") > 0, path

@@ -123,7 +123,9 @@ class ControllerMaster:
         self._speed = {s: 0.0 for s in SIDES}
         self._stall = {s: StallMonitor() for s in SIDES}  # a jammed drive (core.stall)
         self._pending_events: dict[str, int] = {s: 0 for s in SIDES}
-        self._profiles_sent = {s: 0 for s in SIDES}
+        # strides whose profile went out; -1: not even the initial one (Table S1's 15/10/5,
+        # sent on the first SYNC so that a listener has the profile from the first stride on)
+        self._profiles_sent = {s: -1 for s in SIDES}
         self._last_profile_t = {s: -1e9 for s in SIDES}
         self._required = (
             plan.PDO_BY_NAME["DRIVE_FB_LEFT"].cob_id,
@@ -570,20 +572,24 @@ class ControllerMaster:
 
     def _send_profiles(self) -> None:
         for side in SIDES:
-            strides = self.exo.legs[side].tracker.strides
+            tracker = self.exo.legs[side].tracker
+            strides = tracker.strides
             if len(strides) == self._profiles_sent[side]:
                 continue
             if self.t - self._last_profile_t[side] < plan.PROFILE_MIN_INTERVAL_MS / 1000.0:
                 continue  # inhibit time
             self._profiles_sent[side] = len(strides)
             self._last_profile_t[side] = self.t
-            est = strides[-1].estimate
+            if strides:
+                est = strides[-1].estimate
+                p, accepted = est.updated, est.accepted
+            else:
+                p, accepted = tracker.estimated, True  # the initial profile
             name = f"PROFILE_{side.upper()}"
-            p = est.updated
             self._send(
                 plan.PDO_BY_NAME[name].cob_id,
                 CODECS[name].pack(
-                    p.mu, p.sigma1, p.sigma2, 1 if est.accepted else 0, len(strides) & 0xFF
+                    p.mu, p.sigma1, p.sigma2, 1 if accepted else 0, len(strides) & 0xFF
                 ),
             )
 

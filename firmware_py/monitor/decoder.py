@@ -26,8 +26,9 @@ Entity paths (documented in the README)::
     /{left,right}/drive/{state,position}                CiA 402 state (text), mm
     /{left,right}/moment                                biological moment (from the HIL's log)
     /bus/frames_per_s/{node}, /bus/frames_per_s_by_cob_id/{0xNNN}, /bus/load_percent,
-    /bus/sync/{period_ms,jitter_ms}, /bus/nmt/{node}, /bus/nmt_changes, /bus/emcy,
-    /bus/problems
+    /bus/sync/{period_ms,jitter_ms} (a wall-clock log only: a lock-step log's SYNC is its clock),
+    /bus/heartbeat_ms/{node} (each heartbeat's gap), /bus/heartbeat (gaps past the node's
+    consumer time, text), /bus/nmt_changes (NMT states by name), /bus/emcy, /bus/problems
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from firmware_py.core.zeroing import CALIBRATION_SAMPLES
 
 SIDES = ("left", "right")
 STATS_WINDOW_S = 0.1
+SYNC_PERIOD_S = 1.0 / plan.CONTROL_RATE_HZ
 NMT_NAMES = {0: "BOOT-UP", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL"}
 MODE_NAMES = [m.name for m in Mode]
 
@@ -116,6 +118,8 @@ class BusDecoder:
         self._sync_periods: list[float] = []
         self._window_bits = 0
         self._nmt: dict[str, int] = {}
+        self._heartbeat_t: dict[str, float] = {}
+        self._wall_clock_sync = False  # a SYNC period off the whole 1 ms seen: real time
         self._drive_state: dict[str, str] = {}
         self._mode: dict[str, str] = {}
         self._imu_raw: dict[str, list[tuple[float, float]]] = {s: [] for s in SIDES}
@@ -205,7 +209,7 @@ class BusDecoder:
                 self._scalar(f"/bus/frames_per_s/{node}", t, count / span)
             for cob, count in self._window_cobs.items():
                 self._scalar(f"/bus/frames_per_s_by_cob_id/0x{cob:03X}", t, count / span)
-            if len(self._sync_periods) > 1:
+            if len(self._sync_periods) > 1 and self._wall_clock_sync:
                 mean = sum(self._sync_periods) / len(self._sync_periods)
                 var = sum((p - mean) ** 2 for p in self._sync_periods) / len(self._sync_periods)
                 self._scalar("/bus/sync/jitter_ms", t, 1000.0 * var**0.5)
@@ -221,16 +225,35 @@ class BusDecoder:
 
     # -- frames -----------------------------------------------------------------------------
     def _on_sync(self, t: float, cob_id: int, data: bytes) -> None:
+        """The SYNC's period and jitter, where they say something: on the wall clock. In a
+        lock-step log the SYNC *is* the clock (every period exactly 1 ms), so its timing is
+        left out until a period shows the wall clock (one not a whole SYNC period)."""
         if self._last_sync is not None:
-            self._scalar("/bus/sync/period_ms", t, 1000.0 * (t - self._last_sync))
-            self._sync_periods.append(t - self._last_sync)
+            period = t - self._last_sync
+            if not self._wall_clock_sync and abs(period - SYNC_PERIOD_S) > 1e-6:
+                self._wall_clock_sync = True
+            if self._wall_clock_sync:
+                self._scalar("/bus/sync/period_ms", t, 1000.0 * period)
+                self._sync_periods.append(period)
         self._last_sync = t
 
     def _on_heartbeat(self, t: float, cob_id: int, data: bytes) -> None:
         node = plan.NODE_BY_ID.get(cob_id - 0x700)
         name = node.name if node else f"node_{cob_id - 0x700}"
         state = data[0]
-        self._scalar(f"/bus/nmt/{name}", t, float(state))
+        last = self._heartbeat_t.get(name)
+        self._heartbeat_t[name] = t
+        if last is not None:
+            gap_ms = 1000.0 * (t - last)
+            self._scalar(f"/bus/heartbeat_ms/{name}", t, gap_ms)
+            allowed = plan.heartbeat_consumer_ms(node) if node is not None else None
+            if allowed is not None and gap_ms > allowed:
+                self._text(
+                    "/bus/heartbeat",
+                    t,
+                    f"{name}: no heartbeat for {gap_ms:.0f} ms (its consumer allows {allowed})",
+                    "WARN",
+                )
         if self._nmt.get(name) != state:
             self._nmt[name] = state
             self._text("/bus/nmt_changes", t, f"{name}: {NMT_NAMES.get(state, state)}")

@@ -20,6 +20,40 @@ MEASURED_COLOR = (220, 50, 47)
 DESIRED_COLOR = (38, 139, 210)
 AXIS_COLOR = (150, 150, 150)
 
+# One colour per kind of signal, the same on both legs, and distinct within each panel (the
+# Okabe-Ito colour-blind safe palette, with the force pair kept red and blue): Rerun's own
+# colours come from a hash of the path, so one signal had two colours on the two legs and two
+# signals of a panel could share one.
+_BLUE, _ORANGE, _GREEN, _SKY = (0, 114, 178), (230, 159, 0), (0, 158, 115), (86, 180, 233)
+_VERMILLION, _PURPLE, _YELLOW, _GREY = (213, 94, 0), (204, 121, 167), (240, 228, 66), (90, 90, 90)
+SIGNAL_COLORS: dict[str, tuple[int, int, int]] = {
+    "measured": MEASURED_COLOR,
+    "desired": DESIRED_COLOR,
+    "shank": _BLUE,
+    "foot": _ORANGE,
+    "dorsiflexion": _GREEN,
+    "command": _GREY,
+    "feedback": _VERMILLION,
+    "feedforward": _SKY,
+    "mu": _PURPLE,
+    "sigma1": _BLUE,
+    "sigma2": _ORANGE,
+    "moment": _GREEN,
+    "position": _BLUE,
+    "controller": _GREY,
+    "drive_left": _BLUE,
+    "drive_right": _SKY,
+    "imu_left": _ORANGE,
+    "imu_right": _YELLOW,
+    "loadcell": _GREEN,
+    "unknown": _PURPLE,
+    "load_percent": _VERMILLION,
+    "period_ms": _BLUE,
+    "jitter_ms": _ORANGE,
+}
+#: per-stride values: markers, one a stride, not a line joining them
+POINT_SERIES = ("/profile/",)
+
 # Force over shank angle is drawn in a 2D view, whose Y axis points down and which has no axes
 # of its own: the plot's coordinates are x = shank angle (deg) and y = -force * FORCE_SCALE,
 # so force goes up, 100 N spans 40 units beside 90 deg of shank, and the axes, their ticks
@@ -34,23 +68,38 @@ SHANK_TICKS = range(-30, 61, 10)
 FORCE_TICKS = range(0, 141, 20)
 
 
+def _linked() -> rrb.archetypes.TimeAxis:
+    """Every time plot on one time axis: zooming one zooms all."""
+    return rrb.archetypes.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal)
+
+
+def _plot(origin: str, name: str, y_range: tuple[float, float] | None = None, **kw):
+    axis_y = rrb.archetypes.ScalarAxis(range=y_range) if y_range is not None else None
+    return rrb.TimeSeriesView(origin=origin, name=name, axis_x=_linked(), axis_y=axis_y, **kw)
+
+
 def blueprint() -> rrb.Blueprint:
-    """Per leg: angles, forces, command parts, profile, force over shank angle, events."""
+    """A tab per leg, a tab for the bus; the time plots share one time axis."""
 
     def leg(side: str) -> rrb.Vertical:
         return rrb.Vertical(
-            rrb.TimeSeriesView(origin=f"/{side}/angles", name=f"{side}: angles (deg)"),
-            rrb.TimeSeriesView(
-                origin=f"/{side}/force",
-                name=f"{side}: cable force (N)",
+            _plot(f"/{side}/angles", f"{side}: shank, foot, dorsiflexion (deg)", (-60.0, 60.0)),
+            _plot(
+                f"/{side}/force",
+                f"{side}: cable force, desired and measured (N)",
                 contents=[f"/{side}/force/**"],
             ),
-            rrb.TimeSeriesView(origin=f"/{side}/velocity", name=f"{side}: speed command (mm/s)"),
-            rrb.TimeSeriesView(
-                origin=f"/{side}/moment", name=f"{side}: biological ankle moment (N m/kg)"
+            _plot(f"/{side}/velocity", f"{side}: speed command and its parts (mm/s)"),
+            rrb.Horizontal(
+                _plot(f"/{side}/moment", f"{side}: biological ankle moment (N m/kg)"),
+                _plot(
+                    f"/{side}/drive",
+                    f"{side}: drive position (mm)",
+                    contents=[f"/{side}/drive/position"],
+                ),
             ),
             rrb.Horizontal(
-                rrb.TimeSeriesView(origin=f"/{side}/profile", name=f"{side}: profile (deg)"),
+                _plot(f"/{side}/profile", f"{side}: profile mu, sigma1, sigma2 per stride (deg)"),
                 rrb.Spatial2DView(
                     origin=f"/{side}/force_vs_shank",
                     name=f"{side}: force (N) over shank angle (deg), the stride at the cursor",
@@ -62,25 +111,35 @@ def blueprint() -> rrb.Blueprint:
             ),
             rrb.TextLogView(
                 origin=f"/{side}",
-                name=f"{side}: events, modes, drive",
+                name=f"{side}: events, modes, drive states",
                 contents=[f"/{side}/events", f"/{side}/mode", f"/{side}/drive/state"],
             ),
+            row_shares=[1.0, 1.0, 1.0, 1.0, 1.4, 1.2],
             name=f"{side} leg",
         )
 
     bus = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/bus/frames_per_s", name="frames per second per node"),
         rrb.Horizontal(
-            rrb.TimeSeriesView(origin="/bus/load_percent", name="bus load (%)"),
-            rrb.TimeSeriesView(origin="/bus/sync", name="SYNC period (ms)"),
-            rrb.TimeSeriesView(origin="/bus/nmt", name="NMT states"),
+            _plot("/bus/frames_per_s", "frames per second, per node"),
+            _plot("/bus/frames_per_s_by_cob_id", "frames per second, per COB-ID"),
         ),
-        rrb.TextLogView(origin="/bus", name="EMCY, NMT and problems"),
+        rrb.Horizontal(
+            _plot("/bus/load_percent", "bus load, worst-case bits (%)", (0.0, 100.0)),
+            _plot("/bus/heartbeat_ms", "heartbeat gaps per node (ms)"),
+            _plot("/bus/sync", "SYNC period and jitter (ms): wall-clock logs only"),
+        ),
+        rrb.Horizontal(
+            rrb.TextLogView(origin="/bus/nmt_changes", name="NMT states"),
+            rrb.TextLogView(
+                origin="/bus",
+                name="EMCY, heartbeats and problems",
+                contents=["/bus/emcy", "/bus/problems", "/bus/heartbeat"],
+            ),
+        ),
+        row_shares=[1.0, 1.0, 1.2],
         name="bus",
     )
-    return rrb.Blueprint(
-        rrb.Tabs(rrb.Horizontal(leg("left"), leg("right"), name="legs"), bus), collapse_panels=True
-    )
+    return rrb.Blueprint(rrb.Tabs(leg("left"), leg("right"), bus), collapse_panels=True)
 
 
 class RerunSink:
@@ -166,18 +225,18 @@ class RerunSink:
         self.samples[path] = self.samples.get(path, 0) + 1
 
     def _style(self, path: str) -> None:
+        """Each series' name and colour (``SIGNAL_COLORS``), once; per-stride values as
+        markers."""
         if path in self._styled:
             return
         self._styled.add(path)
-        color = (
-            MEASURED_COLOR
-            if path.endswith("measured")
-            else DESIRED_COLOR
-            if path.endswith("desired")
-            else None
-        )
         name = path.rsplit("/", 1)[-1]
-        series = rr.SeriesLines(names=name, colors=[color]) if color else rr.SeriesLines(names=name)
+        color = SIGNAL_COLORS.get(name)
+        colors = [color] if color else None
+        if any(kind in path for kind in POINT_SERIES):
+            series = rr.SeriesPoints(names=name, colors=colors, marker_sizes=[4.0])
+        else:
+            series = rr.SeriesLines(names=name, colors=colors)
         self.rec.log(path, series, static=True)
 
     def send(self, cols: Columns) -> None:
