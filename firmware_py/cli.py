@@ -395,13 +395,15 @@ def cmd_viz(args: argparse.Namespace) -> int:
     spawn = args.save is None and args.connect is None
     name = args.log.name if args.log else f"live {args.can or 'bus'}"
     try:
-        sink = RerunSink(name, save=args.save, connect=args.connect, spawn=spawn)
+        sink = RerunSink(
+            name, save=args.save, connect=args.connect, spawn=spawn, active_tab=args.tab
+        )
     except Exception as exc:  # rerun raises its own errors for a viewer that cannot start
         raise CliError(f"cannot open the Rerun sink: {exc} (use --save FILE.rrd)") from None
     started = time.perf_counter()
     try:
         if args.log is not None:
-            decoder = visualize_log(args.log, sink)
+            decoder = visualize_log(args.log, sink, until=args.until)
         else:
             try:
                 bus = open_bus(_can_spec(args))
@@ -847,6 +849,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--live", action="store_true", help="listen on the bus instead")
     _add_can(p)
     p.add_argument("--save", type=Path, metavar="FILE.rrd", help="write a recording file")
+    p.add_argument(
+        "--until",
+        type=_positive_float,
+        metavar="S",
+        help="a log's frames before this bus time only (the viewer opens at that moment)",
+    )
+    p.add_argument(
+        "--tab", choices=("left leg", "right leg", "bus"), help="the tab the viewer opens on"
+    )
     p.add_argument("--connect", metavar="URL", help="send to a running viewer (gRPC URL)")
     p.add_argument(
         "--exit-on-stop",

@@ -129,16 +129,20 @@ def test_force_over_shank_shows_the_stride_under_the_cursor(recorded_run, tmp_pa
                 for i, v in enumerate(table[f"{entity}:LineStrips2D:strips"].to_pylist())
                 if v
             ]
-            clears = [
-                times[i]
-                for i, v in enumerate(table[f"{entity}:Clear:is_recursive"].to_pylist())
-                if v is not None
-            ]
-            assert len(rows) == 1 and len(clears) == 1, entity
-            (start, strips), (end,) = rows[0], clears
+            clear = f"{entity}:Clear:is_recursive"
+            clears = (
+                [times[i] for i, v in enumerate(table[clear].to_pylist()) if v is not None]
+                if clear in table.schema.names
+                else []
+            )
+            last = entity == strides[-1]
+            # the log's last stride may still be open where it ends: shown from its start on
+            assert len(rows) == 1 and (len(clears) == 1 or (last and not clears)), entity
+            (start, strips) = rows[0]
+            end = clears[0] if clears else None
             assert len(strips) == 2 and all(len(s) > 2 for s in strips), entity  # both curves
-            assert start < end, entity
+            assert end is None or start < end, entity
             shown.append((start, end))
         # one at a time: each stride's span ends before the next one's begins
         for (_, end), (start, _) in itertools.pairwise(shown):
-            assert end <= start
+            assert end is not None and end <= start

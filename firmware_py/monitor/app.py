@@ -60,7 +60,14 @@ def log_frames(
         problem(count + 1, f"unreadable from here on: {exc}")
 
 
-def visualize_log(path: Path, sink: RerunSink, decoder: BusDecoder | None = None) -> BusDecoder:
+def visualize_log(
+    path: Path,
+    sink: RerunSink,
+    decoder: BusDecoder | None = None,
+    until: float | None = None,
+) -> BusDecoder:
+    """Decode a log into ``sink``; with ``until``, only its frames before that bus time (a
+    recording whose latest time, where a viewer opens, is that moment)."""
     decoder = decoder or BusDecoder()
     last_t = 0.0
 
@@ -69,18 +76,22 @@ def visualize_log(path: Path, sink: RerunSink, decoder: BusDecoder | None = None
 
     pending = 0
     for t, cob_id, data in log_frames(path, problem):
+        if until is not None and t >= until:
+            break
         last_t = t
         decoder.feed(t, cob_id, data)
         pending += 1
         if pending >= FLUSH_FRAMES:
             sink.send(decoder.drain())
             pending = 0
+    decoder.finish()
     sink.send(decoder.drain())
     truth = path.with_name("hil.npz")
     if truth.exists():
         data = np.load(truth)
-        t = data["t"][::10]
-        sink.send_moment(t, {s: data[f"{s}_moment"][::10] for s in ("left", "right")})
+        keep = slice(None) if until is None else data["t"] < until
+        t = data["t"][keep][::10]
+        sink.send_moment(t, {s: data[f"{s}_moment"][keep][::10] for s in ("left", "right")})
     return decoder
 
 

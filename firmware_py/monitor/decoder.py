@@ -60,7 +60,7 @@ class StrideCurve:
     side: str
     index: int  # counted per leg from 0
     t_start: float
-    t_end: float
+    t_end: float | None  # the next contact; None: the stride still open where the log ends
     points: tuple[tuple[float, float, float], ...]
 
 
@@ -172,6 +172,16 @@ class BusDecoder:
                 f"malformed frame 0x{cob_id:03X} ({len(data)} bytes): {exc}",
                 "WARN",
             )
+
+    def finish(self) -> None:
+        """At the end of a log: each leg's stride still open goes out as it stands (shown from
+        its start on), so a log cut mid-stride shows that stride at its end."""
+        for side in SIDES:
+            points = self._stride[side]
+            if len(points) > 2:
+                index = self._strides_done[side]
+                start = self._stride_start[side]
+                self._completed.append(StrideCurve(side, index, start, None, tuple(points)))
 
     def problem(self, t: float, message: str) -> None:
         """A problem outside any frame (a bad log line), for the same problem log."""

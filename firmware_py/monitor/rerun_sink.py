@@ -78,8 +78,11 @@ def _plot(origin: str, name: str, y_range: tuple[float, float] | None = None, **
     return rrb.TimeSeriesView(origin=origin, name=name, axis_x=_linked(), axis_y=axis_y, **kw)
 
 
-def blueprint() -> rrb.Blueprint:
-    """A tab per leg, a tab for the bus; the time plots share one time axis."""
+TABS = ("left leg", "right leg", "bus")
+
+
+def blueprint(active_tab: str | None = None) -> rrb.Blueprint:
+    """A tab per leg, a tab for the bus (``TABS``); the time plots share one time axis."""
 
     def leg(side: str) -> rrb.Vertical:
         return rrb.Vertical(
@@ -114,7 +117,7 @@ def blueprint() -> rrb.Blueprint:
                 name=f"{side}: events, modes, drive states",
                 contents=[f"/{side}/events", f"/{side}/mode", f"/{side}/drive/state"],
             ),
-            row_shares=[1.0, 1.0, 1.0, 1.0, 1.4, 1.2],
+            row_shares=[1.0, 1.0, 1.0, 1.0, 2.2, 1.2],
             name=f"{side} leg",
         )
 
@@ -139,7 +142,10 @@ def blueprint() -> rrb.Blueprint:
         row_shares=[1.0, 1.0, 1.2],
         name="bus",
     )
-    return rrb.Blueprint(rrb.Tabs(leg("left"), leg("right"), bus), collapse_panels=True)
+    # by index: Rerun looks an active tab's name up among the views, not the containers
+    index = TABS.index(active_tab) if active_tab is not None else None
+    tabs = rrb.Tabs(leg("left"), leg("right"), bus, active_tab=index)
+    return rrb.Blueprint(tabs, collapse_panels=True)
 
 
 class RerunSink:
@@ -151,10 +157,11 @@ class RerunSink:
         save: Path | None = None,
         connect: str | None = None,
         spawn: bool = False,
+        active_tab: str | None = None,
     ) -> None:
         self.rec = rr.RecordingStream("exo-shank", recording_id=None)
         self.rec.send_recording_name(name)
-        bp = blueprint()
+        bp = blueprint(active_tab)
         if save is not None:
             self.rec.save(str(save), default_blueprint=bp)
         elif connect is not None:
@@ -218,10 +225,11 @@ class RerunSink:
                 [measured, desired], colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35]
             ),
         )
-        self.rec.set_time(TIMELINE, duration=stride.t_end)
-        self.rec.log(path, rr.Clear(recursive=False))
-        # live, the stride under way was shown as it grew: it is this one now
-        self.rec.log(f"/{stride.side}/force_vs_shank/current", rr.Clear(recursive=False))
+        if stride.t_end is not None:  # else: the log ends in it
+            self.rec.set_time(TIMELINE, duration=stride.t_end)
+            self.rec.log(path, rr.Clear(recursive=False))
+            # live, the stride under way was shown as it grew: it is this one now
+            self.rec.log(f"/{stride.side}/force_vs_shank/current", rr.Clear(recursive=False))
         self.samples[path] = self.samples.get(path, 0) + 1
 
     def _style(self, path: str) -> None:
