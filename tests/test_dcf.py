@@ -7,12 +7,12 @@ import canopen
 import pytest
 
 from firmware_py.canbus import plan
+from firmware_py.canbus.od import variable
 from firmware_py.master.configuration import (
     DCF_DIR,
     configured_objects,
     load_dcf,
     plan_mismatches,
-    variable,
 )
 from hil.bus_node_set import project_eds
 from hil.gait_data import shared_gait_dir

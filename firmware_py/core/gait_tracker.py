@@ -75,6 +75,7 @@ class GaitTracker:
         # stance, and the last stride's time from there to its foot-off
         self._t_peak: float | None = None
         self._last_fall_s: float | None = None
+        self._fall: FallInTime | None = None  # set once per stance, read at 1 kHz
 
     @property
     def phase(self) -> GaitPhase:
@@ -90,6 +91,9 @@ class GaitTracker:
         self._samples.append(kin)
         if self._t_peak is None and self.in_stance and kin.shank_angle >= self.in_force.mu:
             self._t_peak = kin.t
+            if self.estimator.refined and self._last_fall_s:
+                sigma_s = self._last_fall_s / self.estimator.fall_time_divisor
+                self._fall = FallInTime(kin.t, sigma_s)
         event = self.detector.step(kin)
         if event is None:
             return None
@@ -102,9 +106,7 @@ class GaitTracker:
     def fall_in_time(self) -> FallInTime | None:
         """The refined estimator's falling half in time for this stance, once the shank has
         reached mu (None: the paper's estimator, or not yet, or no stride before)."""
-        if not self.estimator.refined or self._t_peak is None or not self._last_fall_s:
-            return None
-        return FallInTime(self._t_peak, self._last_fall_s / self.estimator.fall_time_divisor)
+        return self._fall
 
     def desired_force_and_rate(
         self, t: float, theta: float, theta_rate: float, amplitude: float
@@ -112,12 +114,12 @@ class GaitTracker:
         """F_des and its time derivative with the profile in force (Eqs. 1 and 13), and the
         refined estimator's falling half in time where it applies."""
         return desired_force_and_rate_with_fall(
-            theta, theta_rate, t, amplitude, self.in_force, self.fall_in_time()
+            theta, theta_rate, t, amplitude, self.in_force, self._fall
         )
 
     def _on_foot_contact(self, event: GaitEvent) -> None:
         self.last_contact = event
-        self._t_peak = None
+        self._t_peak = self._fall = None
         self.in_force = self.estimated
         self._stride_profile = self.in_force
         while self._samples and self._samples[0].t < event.t:
@@ -131,7 +133,7 @@ class GaitTracker:
             contact = GaitEvent(EventKind.FOOT_CONTACT, refined[0], contact.t_detected, refined[1])
         if self._t_peak is not None and event.t > self._t_peak:
             self._last_fall_s = event.t - self._t_peak
-        self._t_peak = None
+        self._t_peak = self._fall = None
         start = contact.t if contact is not None else float("-inf")
         stance = [s for s in self._samples if start <= s.t <= event.t]
         while self._samples and self._samples[0].t <= event.t:

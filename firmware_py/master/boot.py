@@ -120,7 +120,7 @@ class NetworkBoot:
         drives = [n for n in self.nodes if n.kind == "drive"]
         try:
             for n in drives:
-                self.power_up_drive(n)
+                self.enable_drive(n)
         except BootError:
             self.disable_drives(drives)  # one drive failed: none is left enabled
             raise
@@ -209,9 +209,6 @@ class NetworkBoot:
         return NodeReport(n.name, n.node_id, vendor, product, revision, serial)
 
     # -- 4. CiA 402 ---------------------------------------------------------------------------
-    def power_up_drive(self, n: plan.Node) -> None:
-        self.enable_drive(n)
-
     def enable_drive(self, n: plan.Node) -> None:
         """Fault reset where needed, then Shutdown, Switch on, Enable operation, each checked
         on the statusword, and the mode display checked."""

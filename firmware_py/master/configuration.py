@@ -32,10 +32,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import canopen
-from canopen.objectdictionary import ObjectDictionary, ODArray, ODRecord, ODVariable
+from canopen.objectdictionary import ObjectDictionary, ODArray, ODRecord
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
 from firmware_py.canbus import plan
+from firmware_py.canbus.od import variable
 
 DCF_DIR = Path(__file__).resolve().parent.parent / "dcf"
 #: the project's file for each node of the plan (the IMUs share one: nothing in it depends on
@@ -109,16 +110,6 @@ def identity(od: ObjectDictionary) -> Identity:
 
 
 # -- the file against the plan ------------------------------------------------------------------
-def variable(od: ObjectDictionary, index: int, subindex: int) -> ODVariable | None:
-    """The dictionary's entry for index:subindex (a plain variable at subindex 0), or None."""
-    obj = od.get(index)
-    if isinstance(obj, ODVariable):
-        return obj if subindex == 0 else None
-    if isinstance(obj, ODRecord | ODArray) and subindex in obj:
-        return obj[subindex]
-    return None
-
-
 def _value(od: ObjectDictionary, index: int, subindex: int) -> int | None:
     """What the file leaves the object at: its value, else the device's default."""
     var = variable(od, index, subindex)

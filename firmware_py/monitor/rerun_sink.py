@@ -81,6 +81,11 @@ def _plot(origin: str, name: str, y_range: tuple[float, float] | None = None, **
 TABS = ("left leg", "right leg", "bus")
 
 
+def _plotted(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """(shank deg, force N) into the plot's coordinates: force up (the view's Y is down)."""
+    return [(shank, -force * FORCE_SCALE) for shank, force in points]
+
+
 def blueprint(active_tab: str | None = None) -> rrb.Blueprint:
     """A tab per leg, a tab for the bus (``TABS``); the time plots share one time axis."""
 
@@ -216,8 +221,8 @@ class RerunSink:
     def send_stride(self, stride: StrideCurve) -> None:
         """One stride's curves, shown from its start to the next contact (module comment)."""
         path = f"/{stride.side}/force_vs_shank/stride_{stride.index:03d}"
-        measured = [(s, -f * FORCE_SCALE) for s, f, _ in stride.points]
-        desired = [(s, -d * FORCE_SCALE) for s, _, d in stride.points]
+        measured = _plotted([(s, f) for s, f, _ in stride.points])
+        desired = _plotted([(s, d) for s, _, d in stride.points])
         self.rec.set_time(TIMELINE, duration=stride.t_start)
         self.rec.log(
             path,
@@ -266,7 +271,7 @@ class RerunSink:
             )
             self.samples[path] = self.samples.get(path, 0) + len(times)
         for path, (t, strips) in cols.strips.items():  # live: the stride under way
-            plotted = [[(s, -f * FORCE_SCALE) for s, f in strip] for strip in strips]
+            plotted = [_plotted(strip) for strip in strips]
             self.rec.set_time(TIMELINE, duration=t)
             self.rec.log(
                 path,

@@ -22,9 +22,11 @@ Dummy entries (indices 0x0001-0x0007, the standard data types) map padding and a
 
 from __future__ import annotations
 
-from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary import ObjectDictionary
 from canopen.objectdictionary.datatypes import NUMBER_TYPES
 from canopen.sdo.exceptions import SdoAbortedError
+
+from firmware_py.canbus.od import variable
 
 LENGTH_MISMATCH = 0x06070010
 VALUE_TOO_HIGH = 0x06090031
@@ -58,14 +60,6 @@ def check_download(od: ObjectDictionary, stored, index: int, subindex: int, data
             raise SdoAbortedError(VALUE_RANGE)
     if 0x1600 <= index <= 0x17FF or 0x1A00 <= index <= 0x1BFF:
         _check_mapping(od, stored, index, subindex, data)
-
-
-def variable(od: ObjectDictionary, index: int, subindex: int) -> ODVariable | None:
-    """The dictionary's object at ``index:subindex``; None where there is none."""
-    try:
-        return od.get_variable(index, subindex)
-    except (KeyError, TypeError):
-        return None
 
 
 def _u32(raw: bytes) -> int:
