@@ -67,6 +67,11 @@ def test_rrd_holds_every_frame_the_log_holds(recorded_run, tmp_path, capsys):
     for path in ("/left/events", "/left/mode", "/left/drive/state", "/bus/nmt_changes"):
         assert _rows(table, path, "TextLog:text") > 0, path
     assert any(n.startswith("/bus/frames_per_s/loadcell:") for n in table.schema.names)
+    # the log's times to the microsecond, as it holds them (floats once came in as 10.840999999 s)
+    log_us = {round(t * 1e6) for ts in times.values() for t in ts}
+    rrd_us = {t.value / 1000 for t in table["bus_time"].to_pandas() if t is not None}
+    assert all(us.is_integer() for us in rrd_us)
+    assert {us for us in rrd_us if us <= max(log_us)} <= log_us | {0}
 
 
 def test_bad_input_is_reported_and_skipped(recorded_run, tmp_path, capsys):
@@ -81,6 +86,24 @@ def test_bad_input_is_reported_and_skipped(recorded_run, tmp_path, capsys):
     assert "1 unknown, 2 malformed" in out
     table = _read_rrd(rrd)
     assert _rows(table, "/bus/problems", "TextLog:text") == 3
+
+
+def test_a_wall_clock_log_counts_from_its_first_frame(recorded_run, tmp_path, capsys):
+    """A real-time session's log is stamped in seconds since 1970; its recording's time runs
+    from 0 at the first frame, as a lock-step log's does (else the axes read "+20 808d")."""
+    epoch = 1_797_833_143.217876
+    lines = (recorded_run / "bus.log").read_text().splitlines()[:20000]
+    shifted = tmp_path / "wall.log"
+    with shifted.open("w") as out:
+        for line in lines:
+            stamp, rest = line[1:].split(")", 1)
+            out.write(f"({float(stamp) + epoch:.6f}){rest}\n")
+    rrd = tmp_path / "wall.rrd"
+    assert main(["viz", str(shifted), "--save", str(rrd), "--until", "1.5"]) == 0
+    capsys.readouterr()
+    times = [t.value / 1e9 for t in _read_rrd(rrd)["bus_time"].to_pandas() if t is not None]
+    last_in_log = float(lines[-1][1:].split(")")[0])
+    assert min(times) >= 0.0 and max(times) < min(1.5, last_in_log) + 1e-6
 
 
 def test_other_log_formats(recorded_run, tmp_path, capsys):

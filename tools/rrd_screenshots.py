@@ -1,8 +1,10 @@
 """Screenshots of every tab of the Rerun view, as a person sees it in Rerun's web viewer.
 
-    python tools/rrd_screenshots.py RUN/bus.log --out DIR [--at S] [--wait S] [--size WxH]
+    python tools/rrd_screenshots.py RUN/bus.log --out DIR [--at S] [--tab T ...] [--wait S]
+        [--size WxH]
 
-For each tab of the default blueprint (``firmware_py.monitor.rerun_sink.TABS``):
+For each tab of the default blueprint (``firmware_py.monitor.rerun_sink.TABS``, or those named
+with ``--tab``):
 
 1. the bus log decoded up to ``--at`` seconds of bus time (``exo viz LOG --until S --tab T
    --save``), so that the viewer, which opens at a recording's latest time, shows that moment
@@ -211,11 +213,12 @@ def screenshots(
     wait_s: float,
     size: tuple[int, int],
     settle_max_s: float = 180.0,
+    tabs: tuple[str, ...] = TABS,
 ) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     with tempfile.TemporaryDirectory(prefix="exo-shots-") as tmp:
-        for tab in TABS:
+        for tab in tabs:
             rrd = Path(tmp) / f"{tab.replace(' ', '_')}.rrd"
             make_rrd(log, rrd, tab, at)
             page = DevTools(*size)
@@ -241,6 +244,9 @@ def main() -> int:
         "--settle-max", type=float, default=180.0, help="the most seconds for the view to settle"
     )
     parser.add_argument("--size", default="1600x1300", help="the page, WxH pixels")
+    parser.add_argument(
+        "--tab", action="append", choices=TABS, help="only this tab (repeatable; default: all)"
+    )
     args = parser.parse_args()
     if not args.log.exists():
         parser.error(f"{args.log}: no such file")
@@ -250,7 +256,8 @@ def main() -> int:
         parser.error(f"--size {args.size}: WxH, e.g. 1600x1000")
     if chromium() is None:
         parser.error("chromium is not installed (apt-get install chromium)")
-    screenshots(args.log, args.out, args.at, args.wait, (width, height), args.settle_max)
+    tabs = tuple(args.tab) if args.tab else TABS
+    screenshots(args.log, args.out, args.at, args.wait, (width, height), args.settle_max, tabs)
     return 0
 
 

@@ -67,15 +67,22 @@ def visualize_log(
     until: float | None = None,
 ) -> BusDecoder:
     """Decode a log into ``sink``; with ``until``, only its frames before that bus time (a
-    recording whose latest time, where a viewer opens, is that moment)."""
+    recording whose latest time, where a viewer opens, is that moment). Bus time counts from
+    the log's first frame: a lock-step log's clock starts at 0 already, a wall-clock log's
+    stamps are seconds since 1970 (its start goes into the recording's properties)."""
     decoder = decoder or BusDecoder()
     last_t = 0.0
+    start: float | None = None
 
     def problem(line: int, text: str) -> None:
         decoder.problem(last_t, f"{path.name} line {line} skipped: {text}")
 
     pending = 0
-    for t, cob_id, data in log_frames(path, problem):
+    for stamp, cob_id, data in log_frames(path, problem):
+        if start is None:
+            start = stamp
+            sink.log_start(stamp)
+        t = stamp - start
         if until is not None and t >= until:
             break
         last_t = t
@@ -107,6 +114,7 @@ def visualize_live(
     the SYNC count (simulated time), as in a lock-step run's log, not the arrival time."""
     decoder = BusDecoder(live=True)
     syncs = 0
+    start: float | None = None  # bus time counts from the first frame, as from a log
     next_flush = time.monotonic() + FLUSH_S
     stopped_at: float | None = None
     while not should_stop():
@@ -116,7 +124,10 @@ def visualize_live(
             data = bytes(msg.data)
             if msg.arbitration_id == plan.SYNC_COB_ID:
                 syncs += 1
-            t = syncs / plan.CONTROL_RATE_HZ if lockstep else msg.timestamp
+            if start is None:
+                start = msg.timestamp
+                sink.log_start(start)
+            t = syncs / plan.CONTROL_RATE_HZ if lockstep else msg.timestamp - start
             decoder.feed(t, msg.arbitration_id, data)
             if msg.arbitration_id == plan.NMT_COB_ID and data[:2] == b"\x02\x00":
                 stopped_at = now

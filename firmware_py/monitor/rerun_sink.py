@@ -7,6 +7,7 @@ time in lock-step), so a second of the full bus costs a few dozen calls, not tho
 
 from __future__ import annotations
 
+import datetime
 from pathlib import Path
 
 import numpy as np
@@ -74,11 +75,34 @@ def _linked() -> rrb.archetypes.TimeAxis:
 
 
 def _plot(origin: str, name: str, y_range: tuple[float, float] | None = None, **kw):
+    """A time plot on the shared time axis. Its legend sits top left, where the default
+    ranges leave headroom above the data and a run's start-up (standing, pretension) is
+    flat: in the full-run view the legend covers no stride."""
     axis_y = rrb.archetypes.ScalarAxis(range=y_range) if y_range is not None else None
-    return rrb.TimeSeriesView(origin=origin, name=name, axis_x=_linked(), axis_y=axis_y, **kw)
+    legend = kw.pop("legend", rrb.Corner2D.LeftTop)
+    return rrb.TimeSeriesView(
+        origin=origin, name=name, axis_x=_linked(), axis_y=axis_y, plot_legend=legend, **kw
+    )
 
 
 TABS = ("left leg", "right leg", "bus")
+WALL_CLOCK_AFTER_S = 1e9  # a stamp past 2001-09-09 is the wall clock, not simulated time
+
+# the text logs' bodies name their source ("foot contact", "drive_left: EMCY 0x8130 ..."): the
+# entity path column is dropped, which leaves the time column room for "+8.304 659s"
+_BODY_SAYS_WHERE = rrb.archetypes.TextLogColumns(
+    text_log_columns=[
+        rrb.components.TextLogColumn("entitypath", visible=False),
+        rrb.components.TextLogColumn("loglevel"),
+        rrb.components.TextLogColumn("body"),
+    ]
+)
+
+
+def _bus_time(seconds) -> np.ndarray:
+    """Bus time as whole microseconds (a candump log's resolution): seconds as floats reach
+    Rerun as 10.840999999 s, which its tables print in full and cut ("+10.84...")."""
+    return np.round(np.asarray(seconds, dtype=float) * 1e6).astype("timedelta64[us]")
 
 
 def _plotted(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -89,62 +113,79 @@ def _plotted(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
 def blueprint(active_tab: str | None = None) -> rrb.Blueprint:
     """A tab per leg, a tab for the bus (``TABS``); the time plots share one time axis."""
 
-    def leg(side: str) -> rrb.Vertical:
-        return rrb.Vertical(
-            _plot(f"/{side}/angles", f"{side}: shank, foot, dorsiflexion (deg)", (-60.0, 60.0)),
+    def leg(side: str) -> rrb.Horizontal:
+        # ranges: the signals' extents in level walking and running with room for the legend
+        # (foot pitch -71..29 deg, cable force to ~120 N, the feedforward to ~-900 mm/s)
+        over_time = rrb.Vertical(
+            _plot(f"/{side}/angles", f"{side}: shank, foot, dorsiflexion (deg)", (-80.0, 60.0)),
             _plot(
                 f"/{side}/force",
                 f"{side}: cable force, desired and measured (N)",
+                (-5.0, 170.0),
                 contents=[f"/{side}/force/**"],
             ),
-            _plot(f"/{side}/velocity", f"{side}: speed command and its parts (mm/s)"),
-            rrb.Horizontal(
-                _plot(f"/{side}/moment", f"{side}: biological ankle moment (N m/kg)"),
-                _plot(
-                    f"/{side}/drive",
-                    f"{side}: drive position (mm)",
-                    contents=[f"/{side}/drive/position"],
+            _plot(f"/{side}/velocity", f"{side}: speed command and its parts (mm/s)", (-1000, 700)),
+            _plot(f"/{side}/moment", f"{side}: biological ankle moment (N m/kg)", (-0.5, 2.5)),
+            _plot(
+                f"/{side}/drive",
+                f"{side}: drive position (mm)",
+                (-15.0, 60.0),
+                contents=[f"/{side}/drive/position"],
+            ),
+            row_shares=[1.6, 1.0, 1.0, 1.0, 1.0],  # 140 deg: 10-deg ticks need 20 px each
+        )
+        per_stride = rrb.Vertical(
+            rrb.Spatial2DView(
+                origin=f"/{side}/force_vs_shank",
+                name=f"{side}: force (N) over shank angle (deg), the stride at the cursor",
+                visual_bounds=rrb.VisualBounds2D(
+                    x_range=[SHANK_RANGE[0] - 12.0, SHANK_RANGE[1] + 6.0],
+                    y_range=[-FORCE_RANGE[1] * FORCE_SCALE - 8.0, 10.0],
                 ),
             ),
-            rrb.Horizontal(
-                _plot(f"/{side}/profile", f"{side}: profile mu, sigma1, sigma2 per stride (deg)"),
-                rrb.Spatial2DView(
-                    origin=f"/{side}/force_vs_shank",
-                    name=f"{side}: force (N) over shank angle (deg), the stride at the cursor",
-                    visual_bounds=rrb.VisualBounds2D(
-                        x_range=[SHANK_RANGE[0] - 12.0, SHANK_RANGE[1] + 6.0],
-                        y_range=[-FORCE_RANGE[1] * FORCE_SCALE - 8.0, 10.0],
-                    ),
-                ),
+            _plot(
+                f"/{side}/profile",
+                f"{side}: profile mu, sigma1, sigma2 per stride (deg)",
+                (0.0, 40.0),
             ),
             rrb.TextLogView(
                 origin=f"/{side}",
                 name=f"{side}: events, modes, drive states",
                 contents=[f"/{side}/events", f"/{side}/mode", f"/{side}/drive/state"],
+                columns=_BODY_SAYS_WHERE,
             ),
-            row_shares=[1.0, 1.0, 1.0, 1.0, 2.2, 1.2],
-            name=f"{side} leg",
+            row_shares=[2.2, 1.2, 1.6],
         )
+        return rrb.Horizontal(over_time, per_stride, column_shares=[3.0, 2.0], name=f"{side} leg")
 
+    # the bus's legends top right, over the headroom the ranges leave above the steady
+    # traffic (the boot's SDO burst is at the left edge); 11 COB-IDs need half a panel
+    right = rrb.Corner2D.RightTop
     bus = rrb.Vertical(
         rrb.Horizontal(
-            _plot("/bus/frames_per_s", "frames per second, per node"),
-            _plot("/bus/frames_per_s_by_cob_id", "frames per second, per COB-ID"),
+            _plot("/bus/frames_per_s", "frames per second, per node", (0, 5000), legend=right),
+            _plot(
+                "/bus/frames_per_s_by_cob_id",
+                "frames per second, per COB-ID",
+                (0, 2200),
+                legend=right,
+            ),
         ),
         rrb.Horizontal(
-            _plot("/bus/load_percent", "bus load, worst-case bits (%)", (0.0, 100.0)),
-            _plot("/bus/heartbeat_ms", "heartbeat gaps per node (ms)"),
-            _plot("/bus/sync", "SYNC period and jitter (ms): wall-clock logs only"),
+            _plot("/bus/load_percent", "bus load, worst-case bits (%)", (0, 100), legend=right),
+            _plot("/bus/heartbeat_ms", "heartbeat gaps per node (ms)", (0, 220), legend=right),
+            _plot("/bus/sync", "SYNC period and jitter (ms): wall-clock logs only", legend=right),
         ),
         rrb.Horizontal(
-            rrb.TextLogView(origin="/bus/nmt_changes", name="NMT states"),
+            rrb.TextLogView(origin="/bus/nmt_changes", name="NMT states", columns=_BODY_SAYS_WHERE),
             rrb.TextLogView(
                 origin="/bus",
                 name="EMCY, heartbeats and problems",
                 contents=["/bus/emcy", "/bus/problems", "/bus/heartbeat"],
+                columns=_BODY_SAYS_WHERE,
             ),
         ),
-        row_shares=[1.0, 1.0, 1.2],
+        row_shares=[1.4, 1.0, 1.0],
         name="bus",
     )
     # by index: Rerun looks an active tab's name up among the views, not the containers
@@ -206,24 +247,45 @@ class RerunSink:
             ),
             static=True,
         )
+        # the legend: a swatch of each curve with its name to the right (a point's label is
+        # drawn centred below it, hence the offsets)
+        swatch_x = x1 - 30.0
+        rows = [(top + 1.0, "measured", MEASURED_COLOR), (top + 6.0, "desired", DESIRED_COLOR)]
         self.rec.log(
-            f"{origin}/axes/legend",
+            f"{origin}/axes/legend/swatches",
+            rr.LineStrips2D(
+                [[(swatch_x, y), (swatch_x + 6.0, y)] for y, _, _ in rows],
+                colors=[color for _, _, color in rows],
+                radii=[0.35],
+            ),
+            static=True,
+        )
+        self.rec.log(
+            f"{origin}/axes/legend/names",
             rr.Points2D(
-                [(x1 - 18.0, top + 2.0), (x1 - 18.0, top + 6.0)],
-                labels=["measured", "desired"],
-                colors=[MEASURED_COLOR, DESIRED_COLOR],
-                radii=[0.8],
+                [(swatch_x + 14.0, y - 1.6) for y, _, _ in rows],
+                labels=[name for _, name, _ in rows],
+                colors=[color for _, _, color in rows],
+                radii=[0.01],
                 show_labels=True,
             ),
             static=True,
         )
+
+    def log_start(self, stamp: float) -> None:
+        """The first frame's own time stamp, bus time 0: on a wall-clock log, when it began."""
+        when = {"first_frame_stamp_s": stamp}
+        if stamp > WALL_CLOCK_AFTER_S:
+            start = datetime.datetime.fromtimestamp(stamp, datetime.UTC)
+            when["first_frame_utc"] = start.isoformat(timespec="microseconds")
+        self.rec.send_property("bus_log", rr.AnyValues(**when))
 
     def send_stride(self, stride: StrideCurve) -> None:
         """One stride's curves, shown from its start to the next contact (module comment)."""
         path = f"/{stride.side}/force_vs_shank/stride_{stride.index:03d}"
         measured = _plotted([(s, f) for s, f, _ in stride.points])
         desired = _plotted([(s, d) for s, _, d in stride.points])
-        self.rec.set_time(TIMELINE, duration=stride.t_start)
+        self.rec.set_time(TIMELINE, duration=_bus_time(stride.t_start))
         self.rec.log(
             path,
             rr.LineStrips2D(
@@ -231,7 +293,7 @@ class RerunSink:
             ),
         )
         if stride.t_end is not None:  # else: the log ends in it
-            self.rec.set_time(TIMELINE, duration=stride.t_end)
+            self.rec.set_time(TIMELINE, duration=_bus_time(stride.t_end))
             self.rec.log(path, rr.Clear(recursive=False))
             # live, the stride under way was shown as it grew: it is this one now
             self.rec.log(f"/{stride.side}/force_vs_shank/current", rr.Clear(recursive=False))
@@ -257,7 +319,7 @@ class RerunSink:
             self._style(path)
             rr.send_columns(
                 path,
-                indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))],
+                indexes=[rr.TimeColumn(TIMELINE, duration=_bus_time(times))],
                 columns=rr.Scalars.columns(scalars=np.asarray(values)),
                 recording=self.rec,
             )
@@ -265,14 +327,14 @@ class RerunSink:
         for path, (times, texts, levels) in cols.texts.items():
             rr.send_columns(
                 path,
-                indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))],
+                indexes=[rr.TimeColumn(TIMELINE, duration=_bus_time(times))],
                 columns=rr.TextLog.columns(text=texts, level=levels),
                 recording=self.rec,
             )
             self.samples[path] = self.samples.get(path, 0) + len(times)
         for path, (t, strips) in cols.strips.items():  # live: the stride under way
             plotted = [_plotted(strip) for strip in strips]
-            self.rec.set_time(TIMELINE, duration=t)
+            self.rec.set_time(TIMELINE, duration=_bus_time(t))
             self.rec.log(
                 path,
                 rr.LineStrips2D(plotted, colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35]),
@@ -289,7 +351,7 @@ class RerunSink:
                 self._style(path)
                 rr.send_columns(
                     path,
-                    indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                    indexes=[rr.TimeColumn(TIMELINE, duration=_bus_time(t))],
                     columns=rr.Scalars.columns(scalars=moments[side]),
                     recording=self.rec,
                 )
