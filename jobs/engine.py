@@ -166,7 +166,13 @@ class Simulation:
     def strides(self, side: str) -> list[dict]:
         records = [stride_json(s) for s in self.exo.legs[side].tracker.strides]
         return leg_strides(
-            self.ctrl, self.truth, records, side, self.params.amplitude_n, self.gait_cycles
+            self.ctrl,
+            self.truth,
+            records,
+            side,
+            self.params.amplitude_n,
+            self.gait_cycles,
+            self.params.supervisor.max_speed_mm_s,
         )
 
     def summary(self, side: str) -> dict:

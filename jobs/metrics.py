@@ -37,8 +37,13 @@ def leg_strides(
     side: str,
     amplitude: float,
     max_strides: int,
+    max_speed_mm_s: float | None = None,
 ) -> list[dict]:
+    """Per true stride: tracking, profile and r; with ``max_speed_mm_s`` (the command's
+    saturation) also the share of the controlled stance with the drive commanded at it, the
+    part of an error no gain can remove (the cable cannot be wound in faster)."""
     t = ctrl["t"]
+    command = ctrl.get(f"{side}_velocity")
     f_des, force = ctrl[f"{side}_f_des"], ctrl[f"{side}_force"]
     stance, assisting = ctrl[f"{side}_stance"].astype(bool), ctrl[f"{side}_assisting"]
     tt, moment, shank = truth["t"], truth[f"{side}_moment"], truth[f"{side}_shank"]
@@ -54,10 +59,13 @@ def leg_strides(
         controlled = in_stride & stance
         true_stance = (t >= a) & (t <= fo[0])
         assisted = bool(controlled.any() and np.mean(assisting[true_stance]) > 0.99)
-        rmse = None
+        rmse = speed_limited = None
         if assisted:
             err = force[controlled] - f_des[controlled]
             rmse = 100.0 * float(np.sqrt(np.mean(err**2))) / amplitude
+            if max_speed_mm_s is not None and command is not None:
+                at_limit = np.abs(command[controlled]) >= max_speed_mm_s - 1e-6
+                speed_limited = 100.0 * float(np.mean(at_limit))
         profile = GaussianProfile(record["mu"], record["sigma1"], record["sigma2"])
         truth_stance = (tt >= a) & (tt <= fo[0])
         curve = [desired_force(th, 1.0, profile) for th in shank[truth_stance]]
@@ -74,6 +82,7 @@ def leg_strides(
                 "duration": b - a,
                 "assisted": assisted,
                 "rmse_percent": rmse,
+                "speed_limited_percent": speed_limited,
                 "mu": profile.mu,
                 "sigma1": profile.sigma1,
                 "sigma2": profile.sigma2,
@@ -94,6 +103,11 @@ def _pearson(a: np.ndarray | list[float], b: np.ndarray) -> float:
     return float(np.corrcoef(a, b)[0, 1])
 
 
+def _mean_of(strides: list[dict], key: str, reduce) -> float | None:
+    values = [s[key] for s in strides if s.get(key) is not None]
+    return float(reduce(values)) if values else None
+
+
 def summarize(strides: list[dict]) -> dict:
     assisted = [s for s in strides if s["assisted"]]
     keys = (
@@ -105,13 +119,14 @@ def summarize(strides: list[dict]) -> dict:
         "r_desired",
         "r_delivered",
         "duration",
+        "speed_limited_percent",
     )
     if not assisted:
         return {"assisted_strides": 0, "mean": {}, "sd": {}}
     return {
         "assisted_strides": len(assisted),
-        "mean": {k: float(np.mean([s[k] for s in assisted])) for k in keys},
-        "sd": {k: float(np.std([s[k] for s in assisted])) for k in keys},
+        "mean": {k: _mean_of(assisted, k, np.mean) for k in keys},
+        "sd": {k: _mean_of(assisted, k, np.std) for k in keys},
     }
 
 
@@ -140,6 +155,11 @@ def format_faults(metrics: dict) -> list[str]:
     return lines
 
 
+def _speed_limited(mean: dict) -> str:
+    share = mean.get("speed_limited_percent")
+    return "" if share is None else f"; drive at its speed limit {share:.1f} % of the stance"
+
+
 def format_report(metrics: dict) -> str:
     if "strides" not in metrics:  # a killed controller left no log of its own
         return "\n".join([*format_faults(metrics), f"fault: {metrics['fault']}"])
@@ -164,7 +184,7 @@ def format_report(metrics: dict) -> str:
                 f"{side} leg, {summary['assisted_strides']} assisted strides: RMSE "
                 f"{m['rmse_percent']:.2f} +- {sd['rmse_percent']:.2f} % of the peak "
                 f"desired force; r {m['pearson_r']:.3f}; mu {m['mu']:.2f}, sigma1 "
-                f"{m['sigma1']:.2f}, sigma2 {m['sigma2']:.2f} deg"
+                f"{m['sigma1']:.2f}, sigma2 {m['sigma2']:.2f} deg{_speed_limited(m)}"
             )
     lines.append(
         f"controller: {metrics['controller_config']} (B {metrics['admittance_b']:g} N s/mm, "

@@ -319,8 +319,9 @@ def collect_metrics(
     info = json.loads((out / "controller.json").read_text())
     params = controller_params(opts)
     amplitude = params.amplitude_n
+    limit = params.supervisor.max_speed_mm_s
     legs = {
-        side: leg_strides(ctrl, truth, strides[side], side, amplitude, opts.gait_cycles)
+        side: leg_strides(ctrl, truth, strides[side], side, amplitude, opts.gait_cycles, limit)
         for side in SIDES
     }
     simulated = float(ctrl["t"][-1]) if len(ctrl["t"]) else 0.0
