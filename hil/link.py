@@ -66,9 +66,15 @@ class Link:
         self._deadline_cob_ids = deadline_cob_ids()
         #: called with the time of the first frame a fault has cost (the report's effect)
         self.on_first_loss: Callable[[float], None] | None = None
+        #: no fault injected yet: every frame passes untouched, and the checks below are
+        #: skipped (7,000 frames a simulated second go through here)
+        self.healthy = True
 
     # -- what canopen's Network calls ----------------------------------------------------------
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.healthy:
+            self.bus.send(msg)
+            return
         if self.truncated and msg.arbitration_id in self.truncated:
             msg = DataFrame(msg.arbitration_id, bytes(msg.data[:-1]))
         if self._lost(report=msg.arbitration_id in self._deadline_cob_ids):
@@ -84,11 +90,13 @@ class Link:
     # -- frames to the nodes -------------------------------------------------------------------
     def passes(self, msg: can.Message) -> bool:
         """Whether a frame on the bus reaches the rig's nodes (the SYNC always: see above)."""
+        if self.healthy:
+            return True
         return msg.arbitration_id == plan.SYNC_COB_ID or not self._lost()
 
     def sync_lost(self) -> bool:
         """Whether this SYNC's cycle is lost to the nodes (silence, or a draw of the loss)."""
-        return self._lost(report=True)
+        return not self.healthy and self._lost(report=True)
 
     def _lost(self, report: bool = False) -> bool:
         """One frame's fate. ``report``: a loss the controller can see (a TPDO it waits for
@@ -107,6 +115,8 @@ class Link:
     def on_sync(self, t: float) -> None:
         """Time moves on: frames whose latency is served go out, a babbler fills the bus."""
         self.t = t
+        if self.healthy:
+            return
         delayed = self._delayed
         while delayed and delayed[0][0] <= t + 1e-9:
             self.bus.send(delayed.popleft()[1])
@@ -118,17 +128,22 @@ class Link:
 
     # -- faults ----------------------------------------------------------------------------------
     def lose(self, share: float) -> None:
+        self.healthy = False
         self.loss_share = share
 
     def silence(self, duration_s: float) -> None:
+        self.healthy = False
         self.silent_until = self.t + duration_s
 
     def delay(self, latency_s: float) -> None:
+        self.healthy = False
         self.latency_s = latency_s
 
     def truncate(self, cob_ids: set[int]) -> None:
+        self.healthy = False
         self.truncated |= cob_ids
 
     def babble(self) -> None:
+        self.healthy = False
         self.babbling = True
         self.silence(math.inf)

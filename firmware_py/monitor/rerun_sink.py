@@ -99,7 +99,7 @@ _BODY_SAYS_WHERE = rrb.archetypes.TextLogColumns(
 )
 
 
-def _bus_time(seconds) -> np.ndarray:
+def _bus_time(seconds: float | list[float] | np.ndarray) -> np.ndarray:
     """Bus time as whole microseconds (a candump log's resolution): seconds as floats reach
     Rerun as 10.840999999 s, which its tables print in full and cut ("+10.84...")."""
     return np.round(np.asarray(seconds, dtype=float) * 1e6).astype("timedelta64[us]")
@@ -159,7 +159,7 @@ def blueprint(active_tab: str | None = None) -> rrb.Blueprint:
         return rrb.Horizontal(over_time, per_stride, column_shares=[3.0, 2.0], name=f"{side} leg")
 
     # the bus's legends top right, over the headroom the ranges leave above the steady
-    # traffic (the boot's SDO burst is at the left edge); 11 COB-IDs need half a panel
+    # traffic (the boot's SDO burst is at the left edge); a dozen COB-IDs need half a panel
     right = rrb.Corner2D.RightTop
     bus = rrb.Vertical(
         rrb.Horizontal(
