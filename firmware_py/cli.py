@@ -853,7 +853,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--until",
         type=_positive_float,
         metavar="S",
-        help="a log's frames before this bus time only (the viewer opens at that moment)",
+        help="a log's frames before this bus time only, seconds from its first frame (the "
+        "viewer opens at that moment)",
     )
     p.add_argument(
         "--tab", choices=("left leg", "right leg", "bus"), help="the tab the viewer opens on"
