@@ -169,3 +169,13 @@ def test_force_over_shank_shows_the_stride_under_the_cursor(recorded_run, tmp_pa
         # one at a time: each stride's span ends before the next one's begins
         for (_, end), (start, _) in itertools.pairwise(shown):
             assert end is not None and end <= start
+
+
+def test_viz_tab_choices_are_the_blueprints_tabs():
+    """``exo viz --tab`` names the tabs literally (the CLI does not import Rerun to start)."""
+    from firmware_py.cli import build_parser
+    from firmware_py.monitor.rerun_sink import TABS
+
+    viz = build_parser()._subparsers._group_actions[0].choices["viz"]
+    tab = next(a for a in viz._actions if "--tab" in a.option_strings)
+    assert tuple(tab.choices) == TABS
