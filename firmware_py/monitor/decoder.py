@@ -63,6 +63,17 @@ class StrideCurve:
     t_end: float | None  # the next contact; None: the stride still open where the log ends
     points: tuple[tuple[float, float, float], ...]
 
+    def curves(self) -> list[list[tuple[float, float]]]:
+        """(shank, measured) and (shank, desired): the two curves of the plot."""
+        return force_curves(self.points)
+
+
+def force_curves(
+    points: tuple[tuple[float, float, float], ...] | list[tuple[float, float, float]],
+) -> list[list[tuple[float, float]]]:
+    """(shank, measured force) and (shank, desired force) from (shank, measured, desired)."""
+    return [[(s, f) for s, f, _ in points], [(s, d) for s, _, d in points]]
+
 
 @dataclass
 class Columns:
@@ -177,11 +188,7 @@ class BusDecoder:
         """At the end of a log: each leg's stride still open goes out as it stands (shown from
         its start on), so a log cut mid-stride shows that stride at its end."""
         for side in SIDES:
-            points = self._stride[side]
-            if len(points) > 2:
-                index = self._strides_done[side]
-                start = self._stride_start[side]
-                self._completed.append(StrideCurve(side, index, start, None, tuple(points)))
+            self._complete_stride(side, None)
 
     def problem(self, t: float, message: str) -> None:
         """A problem outside any frame (a bad log line), for the same problem log."""
@@ -368,20 +375,23 @@ class BusDecoder:
                 self._stride_start[side] = t
             self._stride[side].append((self._shank[side], self._force[side], f_des))
             if self.live and len(self._stride[side]) % 10 == 0:
-                self._strips[f"/{side}/force_vs_shank/current"] = (t, self._curves(side))
-
-    def _curves(self, side: str) -> list[list[tuple[float, float]]]:
-        points = self._stride[side]
-        return [[(s, f) for s, f, _ in points], [(s, d) for s, _, d in points]]
+                curves = force_curves(self._stride[side])
+                self._strips[f"/{side}/force_vs_shank/current"] = (t, curves)
 
     def _close_stride(self, side: str, t: float) -> None:
-        points = self._stride[side]
-        if len(points) > 2:
-            index = self._strides_done[side]
-            self._strides_done[side] = index + 1
-            start = self._stride_start[side]
-            self._completed.append(StrideCurve(side, index, start, t, tuple(points)))
+        if self._complete_stride(side, t):
+            self._strides_done[side] += 1
         self._stride[side] = []
+
+    def _complete_stride(self, side: str, t_end: float | None) -> bool:
+        """The leg's stride so far out as a ``StrideCurve`` (ended at ``t_end``; None: still
+        open where the log ends), where it has enough samples to draw."""
+        points = self._stride[side]
+        if len(points) <= 2:
+            return False
+        index, start = self._strides_done[side], self._stride_start[side]
+        self._completed.append(StrideCurve(side, index, start, t_end, tuple(points)))
+        return True
 
     def _on_profile(self, t: float, cob_id: int, data: bytes) -> None:
         pdo = plan.PDO_BY_COB[cob_id]

@@ -110,6 +110,12 @@ def _plotted(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return [(shank, -force * FORCE_SCALE) for shank, force in points]
 
 
+def _force_strips(curves: list[list[tuple[float, float]]]) -> rr.LineStrips2D:
+    """A stride's measured and desired force over shank angle, as the plot draws them."""
+    plotted = [_plotted(curve) for curve in curves]
+    return rr.LineStrips2D(plotted, colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35])
+
+
 def blueprint(active_tab: str | None = None) -> rrb.Blueprint:
     """A tab per leg, a tab for the bus (``TABS``); the time plots share one time axis."""
 
@@ -283,15 +289,8 @@ class RerunSink:
     def send_stride(self, stride: StrideCurve) -> None:
         """One stride's curves, shown from its start to the next contact (module comment)."""
         path = f"/{stride.side}/force_vs_shank/stride_{stride.index:03d}"
-        measured = _plotted([(s, f) for s, f, _ in stride.points])
-        desired = _plotted([(s, d) for s, _, d in stride.points])
         self.rec.set_time(TIMELINE, duration=_bus_time(stride.t_start))
-        self.rec.log(
-            path,
-            rr.LineStrips2D(
-                [measured, desired], colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35]
-            ),
-        )
+        self.rec.log(path, _force_strips(stride.curves()))
         if stride.t_end is not None:  # else: the log ends in it
             self.rec.set_time(TIMELINE, duration=_bus_time(stride.t_end))
             self.rec.log(path, rr.Clear(recursive=False))
@@ -333,12 +332,8 @@ class RerunSink:
             )
             self.samples[path] = self.samples.get(path, 0) + len(times)
         for path, (t, strips) in cols.strips.items():  # live: the stride under way
-            plotted = [_plotted(strip) for strip in strips]
             self.rec.set_time(TIMELINE, duration=_bus_time(t))
-            self.rec.log(
-                path,
-                rr.LineStrips2D(plotted, colors=[MEASURED_COLOR, DESIRED_COLOR], radii=[0.35]),
-            )
+            self.rec.log(path, _force_strips(strips))
             self.samples[path] = self.samples.get(path, 0) + 1
         for stride in cols.strides:
             self.send_stride(stride)
