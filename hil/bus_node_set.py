@@ -128,7 +128,8 @@ class HilNodeSet(can.Listener):
         for n in self.nodes:
             n.attach(self.network)
 
-    def dispatch(self, msg: can.Message) -> None:
+    def on_message_received(self, msg: can.Message) -> None:
+        """Every frame on the bus (python-can's listener entry, called once per frame)."""
         if msg.is_error_frame or msg.is_remote_frame:
             return
         self.frames += 1
@@ -165,9 +166,6 @@ class HilNodeSet(can.Listener):
                     routes.setdefault(listened, []).append(n)
             self._routes = routes
         return routes.get(cob, [])
-
-    def on_message_received(self, msg: can.Message) -> None:
-        self.dispatch(msg)
 
     def on_sync(self) -> None:
         self.sync_count += 1
@@ -307,7 +305,7 @@ class HilNodeSet(can.Listener):
                 continue
             last_frame = now
             try:
-                self.dispatch(msg)
+                self.on_message_received(msg)
             except Exception as exc:  # no frame may take the whole rig down
                 self._problem(msg, exc)
             if msg.arbitration_id == plan.SYNC_COB_ID:

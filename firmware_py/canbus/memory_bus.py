@@ -37,6 +37,8 @@ from typing import Any
 import can
 
 DEFAULT_CHANNEL = "exo"
+#: a receiving bus, how it takes a frame, and the listener that is (None: the bus's own)
+_Sink = tuple["MemoryBus", Callable[[can.Message], None], "can.Listener | None"]
 
 
 class MemoryWire:
@@ -48,9 +50,11 @@ class MemoryWire:
         self.frames = 0  # frames carried so far
         self._in_flight: deque[tuple[MemoryBus, can.Message]] = deque()
         self._delivering = False
-        # (bus, how it takes a frame): for a bus without listeners or filters its queue's own
-        # append, so a frame costs no Python call per receiver
-        self._sinks: list[tuple[MemoryBus, Callable[[can.Message], None]]] = []
+        # by sender: (receiving bus, how it takes a frame, the listener or None) for every bus
+        # that takes the sender's frames. A bus without filters takes them straight into its
+        # queue (the deque's own append) or its listeners' ``on_message_received``: a frame
+        # costs no Python call of the bus's own per receiver.
+        self._sinks: dict[MemoryBus, list[_Sink]] = {}
 
     def connect(self, bus: MemoryBus) -> None:
         self.buses.append(bus)
@@ -63,7 +67,15 @@ class MemoryWire:
 
     def rewire(self) -> None:
         """Recompute how each bus takes frames (a listener or a filter was added)."""
-        self._sinks = [(bus, bus._sink()) for bus in self.buses]
+        sinks = [(bus, sink) for bus in self.buses for sink in bus._sinks()]
+        self._sinks = {
+            sender: [
+                (bus, take, listener)
+                for bus, (take, listener) in sinks
+                if bus is not sender or bus.receive_own_messages
+            ]
+            for sender in self.buses
+        }
 
     def transmit(self, sender: MemoryBus, msg: can.Message) -> None:
         msg.timestamp = time.time()
@@ -77,9 +89,13 @@ class MemoryWire:
             while in_flight:
                 source, frame = in_flight.popleft()
                 self.frames += 1
-                for bus, sink in self._sinks:
-                    if bus is not source or bus.receive_own_messages:
-                        sink(frame)
+                for bus, take, listener in self._sinks.get(source, ()):
+                    try:
+                        take(frame)
+                    except Exception as exc:
+                        if listener is None:
+                            raise
+                        bus.listener_failed(listener, exc)
         finally:
             self._delivering = False
 
@@ -136,33 +152,44 @@ class MemoryBus(can.BusABC):
         if hasattr(self, "wire"):  # BusABC.__init__ sets the first filters before the wire
             self.wire.rewire()
 
-    def _sink(self) -> Callable[[can.Message], None]:
-        if self._filters is None and not self.listeners:
-            return self._queue.append
-        return self._deliver
+    def _sinks(self) -> list[tuple[Callable[[can.Message], None], can.Listener | None]]:
+        """How this bus takes a frame: into its queue or to each listener, directly where it
+        has no filters; through ``_filtered`` where it has."""
+        if self._filters is not None:
+            return [(self._filtered, None)]
+        if not self.listeners:
+            return [(self._queue.append, None)]
+        return [(listener.on_message_received, listener) for listener in self.listeners]
 
-    def _deliver(self, msg: can.Message) -> None:
-        if self._filters is not None and not self._matches_filters(msg):
+    def _filtered(self, msg: can.Message) -> None:
+        if not self._matches_filters(msg):
             return
         if not self.listeners:
             self._queue.append(msg)
             return
-        failed = None
-        for listener in self.listeners:
+        for listener in list(self.listeners):
             try:
                 listener.on_message_received(msg)
-            except Exception as exc:  # a crashed node falls silent; its owner reports it
-                failed = [*(failed or ()), (listener, exc)]
-        if failed:
-            self._detach(failed)
+            except Exception as exc:
+                self.listener_failed(listener, exc)
 
-    def _detach(self, failed: list[tuple[can.Listener, Exception]]) -> None:
-        for listener, exc in failed:
-            self.listeners.remove(listener)
-            self.failures.append((listener, exc))
-            with contextlib.suppress(NotImplementedError):  # python-can's default: no handler
-                listener.on_error(exc)
+    def listener_failed(self, listener: can.Listener, exc: Exception) -> None:
+        """A listener raised on a frame: it is detached, as a crashed node falls silent, and
+        its exception kept in ``failures`` for the owner to report; the other receivers of the
+        frame still get it."""
+        if listener not in self.listeners:
+            return
+        self.listeners.remove(listener)
+        self.failures.append((listener, exc))
+        with contextlib.suppress(NotImplementedError):  # python-can's default: no handler
+            listener.on_error(exc)
         self.wire.rewire()
+
+    @property
+    def queued(self) -> deque[can.Message]:
+        """The frames waiting for ``recv``, oldest first. A reader in this bus's thread may take
+        them from here directly (``popleft``): the lock-step master does, a call less a frame."""
+        return self._queue
 
     # -- python-can ------------------------------------------------------------------------------
     def send(self, msg: can.Message, timeout: float | None = None) -> None:

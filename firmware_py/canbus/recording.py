@@ -40,12 +40,19 @@ class SimTimeLogWriter(can.CanutilsLogWriter):
     ) -> None:
         super().__init__(path, channel=channel, **kwargs)
         self.period_s = period_s
+        # a period of whole microseconds (1 ms, the plan's) stamps by integer arithmetic: the
+        # same text as formatting the rounded float, without a float format per SYNC
+        period_us = round(period_s * 1e6)
+        self._period_us = period_us if abs(period_us - period_s * 1e6) < 1e-6 else None
         self.syncs = 0
         self._prefix = self._time_prefix()
         self._ids: dict[int, str] = {}
         self._lines: list[str] = []
 
     def _time_prefix(self) -> str:
+        if self._period_us is not None:
+            seconds, micros = divmod(self.syncs * self._period_us, 1_000_000)
+            return f"({seconds}.{micros:06d}) {self.channel} "
         return f"({round(self.syncs * self.period_s, 6):f}) {self.channel} "
 
     def on_message_received(self, msg: can.Message) -> None:

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import configparser
 import contextlib
+import io
 import logging
+import re
 import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -65,25 +67,39 @@ def dcf_path(n: plan.Node, override: str | Path | None = None) -> Path:
 def load_dcf(n: plan.Node, path: str | Path | None = None) -> ObjectDictionary:
     """The node's DCF as canopen reads it, ``$NODEID`` resolved with the plan's node ID. A
     file that pins another node ID in [DeviceComissioning] is refused (canopen would take the
-    given ID over the file's without a word)."""
+    given ID over the file's without a word). The file is read once and parsed whole once,
+    by canopen (a boot reads five, and the parse is most of the in-process engine's boot)."""
     file = dcf_path(n, path)
-    pinned = _commissioned_node_id(file)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except (OSError, ValueError) as exc:
+        raise ConfigurationError(f"{n.name}: cannot read {file}: {exc}") from None
+    pinned = _commissioned_node_id(text, file)
     if pinned is not None and pinned != n.node_id:
         raise ConfigurationError(
             f"{n.name}: {file.name} is for node {pinned}, the installation has node {n.node_id}"
         )
+    source = io.StringIO(text)
+    source.name = str(file)  # canopen picks the format by the name's suffix
     try:
-        return canopen.import_od(str(file), n.node_id)
-    except (OSError, ValueError, KeyError, configparser.Error) as exc:
+        return canopen.import_od(source, n.node_id)
+    except (ValueError, KeyError, configparser.Error) as exc:
         raise ConfigurationError(f"{n.name}: cannot read {file}: {exc}") from None
 
 
-def _commissioned_node_id(file: Path) -> int | None:
-    """[DeviceComissioning] NodeID of a DCF (CiA 306), None where it names none."""
+_COMMISSIONING = re.compile(r"^\[DeviceComissioning\][^\n]*\n(.*?)(?=^\[|\Z)", re.M | re.S)
+
+
+def _commissioned_node_id(text: str, file: Path) -> int | None:
+    """[DeviceComissioning] NodeID of a DCF's ``text`` (CiA 306), None where it names none.
+    Only that section is parsed here; an error anywhere else is canopen's to report."""
+    section = _COMMISSIONING.search(text)
+    if section is None:
+        return None
     parser = configparser.RawConfigParser(inline_comment_prefixes=(";",))
     parser.optionxform = str  # type: ignore[assignment,method-assign]
     try:
-        parser.read(file, encoding="utf-8")
+        parser.read_string(f"[DeviceComissioning]\n{section.group(1)}", source=str(file))
         value = parser.get("DeviceComissioning", "NodeID", fallback=None)
         return int(value, 0) if value else None
     except (configparser.Error, ValueError) as exc:

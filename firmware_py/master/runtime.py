@@ -30,6 +30,7 @@ from firmware_py.canbus import cia402, plan
 from firmware_py.canbus.cia402 import Command, State
 from firmware_py.canbus.codec import CODECS
 from firmware_py.canbus.frame import DataFrame
+from firmware_py.canbus.memory_bus import MemoryBus
 from firmware_py.core.angles import ImuReading
 from firmware_py.core.exo import SIDES, ExoController
 from firmware_py.core.gait_events import EventKind
@@ -89,6 +90,9 @@ class ControllerMaster:
         ``"kernel"`` (SocketCAN's broadcast manager sends them, ``send_periodic``; each cycle
         starts when its SYNC comes back). Lock-step always sends its own: it is the clock."""
         self.bus = bus
+        #: the in-memory bus's receive queue (``MemoryBus.queued``), read directly in lock-step;
+        #: None on any other bus, or one behind a proxy (a recording one must see each frame)
+        self._in_memory = bus.queued if isinstance(bus, MemoryBus) and not realtime else None
         self.exo = exo
         self.scaling = scaling
         self.realtime = realtime
@@ -378,25 +382,37 @@ class ControllerMaster:
         recv, receive, required = self.bus.recv, self._receive, len(self._required)
         if self.fault_reason is not None:
             required = 0  # the safe-state SYNCs only carry the stop: no waiting on a lost node
+        if self._in_memory is not None:
+            # every answer to this SYNC is queued already, and one not queued will not come:
+            # take them straight from the queue (frames a handler's sends bring in, too)
+            queue = self._in_memory
+            while queue:
+                receive(queue.popleft())
+            if len(raw) < required:
+                self._feedback_missing("(in memory: it will not come)")
+            return
         # on a bus that delivers at once (the in-memory one) a missing frame will not come
         wait_s = 0.0 if getattr(self.bus, "delivers_at_once", False) else LOCKSTEP_DEADLINE_S
         deadline = time.monotonic() + wait_s
         while len(raw) < required:
             msg = recv(max(deadline - time.monotonic(), 0.0))  # at once when one is queued
             if msg is None:
-                missing = [c for c in self._required if c not in raw]
-                names = ", ".join(
-                    f"{plan.PDO_BY_COB[c].name} from {plan.PDO_BY_COB[c].producer}" for c in missing
-                )
                 waited = f"within {wait_s:.1f} s" if wait_s else "(in memory: it will not come)"
-                producers = tuple(
-                    plan.NODE_BY_NAME[plan.PDO_BY_COB[c].producer].node_id for c in missing
-                )
-                self.trip(f"no {names} for SYNC {self.sync_count} {waited}", producers)
+                self._feedback_missing(waited)
                 return
             receive(msg)
         while (msg := recv(0.0)) is not None:
             receive(msg)
+
+    def _feedback_missing(self, waited: str) -> None:
+        """This SYNC's TPDOs did not all come: the controller goes safe, naming them."""
+        raw = self._feedback_raw
+        missing = [c for c in self._required if c not in raw]
+        names = ", ".join(
+            f"{plan.PDO_BY_COB[c].name} from {plan.PDO_BY_COB[c].producer}" for c in missing
+        )
+        producers = tuple(plan.NODE_BY_NAME[plan.PDO_BY_COB[c].producer].node_id for c in missing)
+        self.trip(f"no {names} for SYNC {self.sync_count} {waited}", producers)
 
     def _collect_realtime(self) -> None:
         """Up to REALTIME_FEEDBACK_WAIT_S for this SYNC's TPDOs, then what is queued. With the

@@ -21,9 +21,11 @@ SYNC), and its heartbeat runs on a wall-clock thread. Here, built once for all e
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import can
 import canopen
 from canopen.nmt import NmtSlave
 from canopen.objectdictionary import ObjectDictionary
@@ -89,16 +91,17 @@ class _PdoConfig:
     # the dictionary (see EmulatedNode._apply_rpdo)
     writes: tuple[tuple[int, int, int, int, bool], ...] = ()
     inhibit_s: float = 0.0  # TPDO: the least time between two frames (0x18xx sub 3)
+    #: transmission types 0-240: taken on (RPDO) or sent at (TPDO) a SYNC
+    synchronous: bool = field(init=False)
     #: a cyclic synchronous TPDO (types 1-240) goes out every n-th SYNC; 0: not cyclic
     every_n_sync: int = field(init=False)
+    #: TPDO: each mapped object's key in the node's value cache, and its size
+    sampled: tuple[tuple[tuple[int, int], int], ...] = field(init=False)
 
     def __post_init__(self) -> None:
+        self.synchronous = self.transmission_type <= 240
         self.every_n_sync = self.transmission_type if self.synchronous else 0
-
-    @property
-    def synchronous(self) -> bool:
-        """Transmission types 0-240: taken on (RPDO) or sent at (TPDO) a SYNC."""
-        return self.transmission_type <= 240
+        self.sampled = tuple(((index, subindex), size) for index, subindex, size in self.entries)
 
 
 class EmulatedNode:
@@ -126,12 +129,14 @@ class EmulatedNode:
         self.node.add_write_callback(self._on_od_write)
         self.node.add_read_callback(self._identity)
         self.network: canopen.Network | None = None
+        self._transmit: Callable[[can.Message], None] | None = None  # the network bus's send
         self.on_config_change = lambda: None  # set by the node set: its frame routes are stale
         self.t = 0.0
         self._next_heartbeat_ms = 0
         self._next_clock_check = -1.0  # no heartbeat is due before this time
         self._rpdos: dict[int, _PdoConfig] | None = None
         self._tpdos: list[_PdoConfig] | None = None
+        self._cyclic_tpdos: list[_PdoConfig] = []  # the TPDOs sent every n-th SYNC
         self._pending: dict[int, bytes] = {}
         self._sync_count = 0
         # event-driven TPDOs (types 254, 255): asked for by the device, sent at the first SYNC
@@ -163,6 +168,7 @@ class EmulatedNode:
     # -- network --------------------------------------------------------------------------------
     def attach(self, network: canopen.Network) -> None:
         self.network = network
+        self._transmit = network.bus.send
         network[self.node.id] = self.node  # Network.__setitem__ associates the node
         self.boot()
 
@@ -243,9 +249,8 @@ class EmulatedNode:
         self.device_step(t)
         count = self._sync_count = self._sync_count + 1
         if operational:
-            for cfg in tpdos:
-                every = cfg.every_n_sync
-                if every and count % every == 0:
+            for cfg in self._cyclic_tpdos:
+                if count % cfg.every_n_sync == 0:
                     self._send(cfg.cob_id, self._sample_tpdo(cfg))
             if self._events_due:
                 self._send_events(t, tpdos)
@@ -396,6 +401,7 @@ class EmulatedNode:
                     self._rpdos[cfg.cob_id] = cfg
                 else:
                     self._tpdos.append(cfg)
+        self._cyclic_tpdos = [cfg for cfg in self._tpdos if cfg.every_n_sync]
         if 0x1016 in od:
             for s in range(1, self._u8(0x1016, 0) + 1):
                 raw = self._u32(0x1016, s)
@@ -466,22 +472,20 @@ class EmulatedNode:
         if len(data) < cfg.length:
             self.emcy(EMCY_PDO_LENGTH, ERROR_REGISTER_COMMUNICATION)
             return
-        store, cache = self.node.data_store, self._cache
         for index, subindex, offset, size, plain in cfg.writes:
             value = bytes(data[offset : offset + size])
             if plain:
-                store.setdefault(index, {})[subindex] = value
-                cache[(index, subindex)] = value
+                self._store(index, subindex, value)
             else:
                 self.node.set_data(index, subindex, value)
 
     def _sample_tpdo(self, cfg: _PdoConfig) -> bytes:
         cache = self._cache
         parts = []
-        for index, subindex, size in cfg.entries:
-            value = cache.get((index, subindex))
+        for key, size in cfg.sampled:
+            value = cache.get(key)
             if value is None:
-                value = self.raw(index, subindex)
+                value = self.raw(*key)
             parts.append(value[:size])
         return b"".join(parts)
 
@@ -499,12 +503,16 @@ class EmulatedNode:
         takes a lock and checks a notifier thread for errors on every frame; a node set is
         driven by one thread and has no notifier, so both are left out (its SDO, NMT and EMCY
         frames still go through canopen)."""
-        if self.network is not None and not self.bus_off:
-            self.network.bus.send(DataFrame(cob_id, data))
+        if self._transmit is not None and not self.bus_off:
+            self._transmit(DataFrame(cob_id, data))
 
     def _store(self, index: int, subindex: int, data: bytes) -> None:
         """Write the device's own value (no access check, no callbacks)."""
-        self.node.data_store.setdefault(index, {})[subindex] = data
+        store = self.node.data_store
+        if index in store:
+            store[index][subindex] = data
+        else:
+            store[index] = {subindex: data}
         self._cache[(index, subindex)] = data
 
     def _u8(self, index: int, subindex: int) -> int:
