@@ -1,6 +1,8 @@
 """Two revisions' engine speed, measured paired: ``exo bench`` on each, alternated.
 
     python tools/bench_compare.py OLD NEW [--rounds 2] [--no-hub] [--gait-cycles 30]
+    python tools/bench_compare.py OLD NEW --instructions
+
 
 This machine's speed moves by a fifth from hour to hour, so two ``exo bench`` figures taken
 at different times say little about a change. Here each revision is checked out in a git
@@ -9,7 +11,14 @@ run one after the other, OLD NEW OLD NEW ... (``--rounds`` pairs), each ``exo be
 --repeat 1`` run from its own tree with the same Python environment. Prints one row per
 figure: each round's values for both, and the median of NEW / OLD over the rounds (> 1:
 NEW is faster for a speed, slower for a time). Both revisions must have ``exo bench``.
-A benchmark, not a test.
+
+``--instructions`` counts instead of timing: the CPU instructions of a lock-step run under
+valgrind (``cachegrind``, no cache simulation; ``apt install valgrind``), per SYNC of the walk:
+two runs per revision, of 2 and 6 gait cycles, and the difference between them over the
+difference of their SYNCs, so that the start (imports, boot, standing) cancels. The count is
+the same run after run and whatever else the machine is doing, so one round settles what the
+timed benches cannot on a busy host; it weighs every instruction alike, which for an
+interpreter's work is close to its time. A benchmark, not a test.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -32,6 +42,7 @@ FIGURES = (  # (key, what, unit)
     ("hub_frames_per_s", "frames through the hub", "/s"),
     ("core_step_us_median", "control core per cycle", "us"),
     ("plant_step_us_median", "plant per cycle", "us"),
+    ("instructions_per_sync", "instructions per SYNC of the walk", "valgrind"),
 )
 
 
@@ -57,7 +68,45 @@ def bench(tree: Path, hub: bool, gait_cycles: int) -> dict:
     return json.loads(done.stdout)
 
 
-def compare(old: str, new: str, rounds: int, hub: bool, gait_cycles: int) -> None:
+#: a lock-step run of the tree's engine, with its bus log; prints the SYNCs it sent
+RUN = """
+import sys, tempfile
+from pathlib import Path
+from jobs.engine import run_engine
+from jobs.options import RunOptions, controller_params, make_rig
+opts = RunOptions(gait_cycles=int(sys.argv[1]))
+rig = make_rig(opts)
+with tempfile.TemporaryDirectory() as tmp:
+    run = run_engine(rig, controller_params(opts), rig.end_s, log_path=Path(tmp) / "bus.log")
+print(run.master.sync_count)
+"""
+INSTRUCTION_CYCLES = (2, 6)  # the two runs' gait cycles: their difference is the walk measured
+_REFS = re.compile(r"I\s+refs:\s+([\d,]+)")
+
+
+def instructions(tree: Path, gait_cycles: int) -> tuple[int, int]:
+    """(instructions, SYNCs) of one lock-step run of ``gait_cycles`` from ``tree``."""
+    command = ["valgrind", "--tool=cachegrind", "--cache-sim=no"]
+    command += ["--cachegrind-out-file=/dev/null", sys.executable, "-c", RUN, str(gait_cycles)]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    try:
+        done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise SystemExit("bench_compare: --instructions needs valgrind (apt install valgrind)")
+    found = _REFS.search(done.stderr)
+    if done.returncode != 0 or found is None:
+        raise SystemExit(f"bench_compare: the run failed in {tree}:\n{done.stderr[-2000:]}")
+    return int(found.group(1).replace(",", "")), int(done.stdout.split()[-1])
+
+
+def instructions_per_sync(tree: Path) -> dict:
+    (short_i, short_n), (long_i, long_n) = (instructions(tree, c) for c in INSTRUCTION_CYCLES)
+    return {"instructions_per_sync": (long_i - short_i) / (long_n - short_n)}
+
+
+def compare(
+    old: str, new: str, rounds: int, hub: bool, gait_cycles: int, counted: bool = False
+) -> None:
     commits = {"old": resolve(old), "new": resolve(new)}
     with tempfile.TemporaryDirectory(prefix="exo-bench-compare-") as tmp:
         trees = {side: Path(tmp) / side for side in commits}
@@ -71,7 +120,11 @@ def compare(old: str, new: str, rounds: int, hub: bool, gait_cycles: int) -> Non
             runs: dict[str, list[dict]] = {"old": [], "new": []}
             for k in range(rounds):
                 for side in ("old", "new"):
-                    runs[side].append(bench(trees[side], hub, gait_cycles))
+                    tree = trees[side]
+                    figures = (
+                        instructions_per_sync(tree) if counted else bench(tree, hub, gait_cycles)
+                    )
+                    runs[side].append(figures)
                     print(f"round {k + 1}: {side} done", file=sys.stderr, flush=True)
         finally:
             for tree in trees.values():
@@ -103,12 +156,18 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=2, help="OLD-NEW pairs (default 2)")
     parser.add_argument("--no-hub", action="store_true", help="leave out the runs over the hub")
     parser.add_argument("--gait-cycles", type=int, default=30)
+    parser.add_argument(
+        "--instructions",
+        action="store_true",
+        help="count instructions per SYNC under valgrind instead of timing (one round will do)",
+    )
     args = parser.parse_args()
     if args.rounds < 1:
         parser.error("--rounds: at least 1")
     if args.gait_cycles < 1:
         parser.error("--gait-cycles: at least 1")
-    compare(args.old, args.new, args.rounds, not args.no_hub, args.gait_cycles)
+    rounds = 1 if args.instructions and "--rounds" not in sys.argv else args.rounds
+    compare(args.old, args.new, rounds, not args.no_hub, args.gait_cycles, args.instructions)
     return 0
 
 
