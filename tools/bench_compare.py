@@ -92,7 +92,9 @@ def instructions(tree: Path, gait_cycles: int) -> tuple[int, int]:
     try:
         done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
     except FileNotFoundError:
-        raise SystemExit("bench_compare: --instructions needs valgrind (apt install valgrind)")
+        raise SystemExit(
+            "bench_compare: --instructions needs valgrind (apt install valgrind)"
+        ) from None
     found = _REFS.search(done.stderr)
     if done.returncode != 0 or found is None:
         raise SystemExit(f"bench_compare: the run failed in {tree}:\n{done.stderr[-2000:]}")
