@@ -35,7 +35,6 @@ from hil.link import Link
 from hil.nodes.base import EmulatedNode
 from hil.nodes.drive import DriveEmulator
 from hil.nodes.sensors import ImuNode, LoadCellNode
-from hil.plant.sensors import ImuSample
 from hil.rig import SIDES, Rig
 from hil.truth import TruthRecorder
 
@@ -51,22 +50,6 @@ def project_eds(name: str) -> Path:
     return Path(str(resources.files("firmware_py") / "eds" / name))
 
 
-class RigPorts:
-    """Connects the emulated nodes to the rig's physics."""
-
-    def __init__(self, rig: Rig) -> None:
-        self.rig = rig
-
-    def drive_port(self, side: str):
-        return self.rig.legs[side]  # LegWorld.drive_step is the drive's CablePort
-
-    def imu_arrivals(self, side: str, t: float) -> list[ImuSample]:
-        return self.rig.legs[side].imu_arrivals(t)
-
-    def load_cell_force(self, side: str, t: float) -> float:
-        return self.rig.legs[side].load_cell_force()
-
-
 class HilNodeSet(can.Listener):
     """Drives, IMU nodes and the load-cell node of the plan, on one bus."""
 
@@ -76,25 +59,28 @@ class HilNodeSet(can.Listener):
         # the nodes send through the link, where faults of the bus are injected (hil.link)
         self.link = Link(bus, seed=rig.config.seed)
         self.network = canopen.Network(self.link)  # no notifier: frames are dispatched in run()
-        ports = RigPorts(rig)
+        legs = rig.legs  # each node's port into the physics: its leg's LegWorld
         drive_od = drive_od or project_eds("exo_drive.eds")
         motor = rig.config.device.drive
         self.drives = {
             s: DriveEmulator(
                 plan.drive(s),
                 drive_od,
-                ports.drive_port(s),
+                legs[s],
                 serial=100 + i,
                 current_limit_a=motor.current_limit_a,
             )
             for i, s in enumerate(SIDES)
         }
         self.imus = {
-            s: ImuNode(plan.imu(s), project_eds("exo_imu.eds"), ports, serial=200 + i)
+            s: ImuNode(plan.imu(s), project_eds("exo_imu.eds"), legs[s], serial=200 + i)
             for i, s in enumerate(SIDES)
         }
         self.loadcell = LoadCellNode(
-            plan.node("loadcell"), project_eds("exo_loadcell.eds"), ports, serial=300
+            plan.node("loadcell"),
+            project_eds("exo_loadcell.eds"),
+            (legs["left"], legs["right"]),
+            serial=300,
         )
         # Step order within a SYNC: drives, IMUs, then the load cell (see the module docstring).
         self.nodes: list[EmulatedNode] = [*self.drives.values(), *self.imus.values(), self.loadcell]

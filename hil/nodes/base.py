@@ -219,9 +219,9 @@ class EmulatedNode:
 
     def on_frame(self, cob_id: int, data: bytes) -> None:
         """Every frame on the bus that is not SYNC (PDOs, heartbeats)."""
-        rpdos, _ = self._pdo_config()
+        rpdos = self._rpdos if self._rpdos is not None else self._pdo_config()[0]
         cfg = rpdos.get(cob_id)
-        if cfg is not None and self.nmt_state == NMT_OPERATIONAL:
+        if cfg is not None and self.node.nmt._state == NMT_OPERATIONAL:
             if cfg.synchronous:
                 self._pending[cob_id] = bytes(data)
             else:

@@ -252,14 +252,13 @@ class DriveEmulator(EmulatedNode):
         of zero for 0x6070 ms). Outside Operation enabled in this mode both read 0."""
         if self.state is State.OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
             window, window_ms, threshold, threshold_ms = self._windows
-            self._near_target_since = _since(
-                self._near_target_since, t, abs(actual - target) <= window
+            self._near_target_since, target_reached = _held_since(
+                self._near_target_since, t, abs(actual - target) <= window, window_ms
             )
-            self._near_zero_since = _since(self._near_zero_since, t, abs(actual) <= threshold)
-            bits = (
-                _held(self._near_target_since, t, window_ms),
-                _held(self._near_zero_since, t, threshold_ms),
+            self._near_zero_since, speed_zero = _held_since(
+                self._near_zero_since, t, abs(actual) <= threshold, threshold_ms
             )
+            bits = (target_reached, speed_zero)
         else:
             self._near_target_since = self._near_zero_since = None
             bits = (False, False)
@@ -313,12 +312,13 @@ class DriveEmulator(EmulatedNode):
         return struct.unpack("<H", self.raw(0x6041, 0))[0]
 
 
-def _since(since: float | None, t: float, holds: bool) -> float | None:
-    """When a condition began to hold (kept while it holds), None while it does not."""
+def _held_since(
+    since: float | None, t: float, holds: bool, time_ms: int
+) -> tuple[float | None, bool]:
+    """A condition's start (kept while it holds, None while it does not) and whether it has
+    held for ``time_ms`` by ``t``."""
     if not holds:
-        return None
-    return t if since is None else since
-
-
-def _held(since: float | None, t: float, time_ms: int) -> bool:
-    return since is not None and 1000.0 * (t - since) >= time_ms - 1e-9
+        return None, False
+    if since is None:
+        since = t
+    return since, 1000.0 * (t - since) >= time_ms - 1e-9

@@ -18,14 +18,18 @@ from hil.plant.sensors import ImuSample
 
 
 class ImuPort(Protocol):
-    def imu_arrivals(self, side: str, t: float) -> list[ImuSample]:
+    """A leg's IMUs in the rig (``hil.rig.LegWorld``)."""
+
+    def imu_arrivals(self, t: float) -> list[ImuSample]:
         """The leg's IMU samples that have reached the bus by ``t`` (sensor frame), in order."""
         ...
 
 
 class ForcePort(Protocol):
-    def load_cell_force(self, side: str, t: float) -> float:
-        """Cable force at the heel load cell, N, as the amplifier digitises it."""
+    """A leg's heel load cell in the rig (``hil.rig.LegWorld``)."""
+
+    def load_cell_force(self) -> float:
+        """Cable force at the heel load cell now, N, as the amplifier digitises it."""
         ...
 
 
@@ -52,7 +56,7 @@ class ImuNode(EmulatedNode):
         self._drops = random.Random(spec.node_id)
 
     def device_step(self, t: float) -> None:
-        for sample in self.port.imu_arrivals(self.side, t):
+        for sample in self.port.imu_arrivals(t):
             if self.drop_share and self._drops.random() < self.drop_share:
                 self.samples = (self.samples + 1) & 0xFFFF
                 continue  # sampled, never on the bus
@@ -72,18 +76,25 @@ FULL_SCALE = struct.pack("<h", 0x7FFF)  # INTEGER16's largest reading
 
 
 class LoadCellNode(EmulatedNode):
-    """Both heel load cells, sampled on every SYNC (1 kHz), CiA 404 analog inputs 0x7130."""
+    """Both heel load cells, sampled on every SYNC (1 kHz), CiA 404 analog inputs 0x7130:
+    channel 1 the left leg's, channel 2 the right's (``ports``, in that order)."""
 
-    def __init__(self, spec: plan.Node, od: str | Path, port: ForcePort, serial: int = 1) -> None:
+    def __init__(
+        self,
+        spec: plan.Node,
+        od: str | Path,
+        ports: tuple[ForcePort, ForcePort],
+        serial: int = 1,
+    ) -> None:
         super().__init__(spec, od, serial)
-        self.port = port
+        self.channels = tuple(enumerate(ports, start=1))
         self.saturated: set[int] = set()  # an injected fault: channels stuck at full scale
         self.stuck_n: dict[int, float] = {}  # an injected fault: channels stuck at a reading
 
     def device_step(self, t: float) -> None:
-        for channel, side in ((1, "left"), (2, "right")):
+        for channel, port in self.channels:
             offset = struct.unpack("<i", self.raw(0x6124, channel))[0] * plan.FORCE_SCALE
-            force = self.port.load_cell_force(side, t) - offset
+            force = port.load_cell_force() - offset
             if channel in self.saturated:
                 self._store(0x7130, channel, FULL_SCALE)
                 continue
