@@ -88,7 +88,8 @@ def instructions(tree: Path, gait_cycles: int) -> tuple[int, int]:
     """(instructions, SYNCs) of one lock-step run of ``gait_cycles`` from ``tree``."""
     command = ["valgrind", "--tool=cachegrind", "--cache-sim=no"]
     command += ["--cachegrind-out-file=/dev/null", sys.executable, "-c", RUN, str(gait_cycles)]
-    env = {**os.environ, "PYTHONPATH": str(tree)}
+    # one hash seed: with a random one, set and dict layouts move the count by about 1 %
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONHASHSEED": "0"}
     try:
         done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
     except FileNotFoundError:

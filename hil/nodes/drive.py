@@ -50,6 +50,8 @@ VELOCITY_WINDOW_OBJECTS = (0x606D, 0x606E, 0x606F, 0x6070)  # 0x6060 values this
 QUICK_STOP_OPTIONS = range(9)  # 0x605A: CiA 402 defines 0-8
 QUICK_STOP_DISABLE_DRIVE = 0  # 0x605A = 0: the power stage off at once, no ramp
 MAX_PROFILE_VELOCITY = 0x607F
+#: profile acceleration, profile deceleration, quick stop deceleration (counts/s^2)
+PROFILE_RAMPS = (0x6083, 0x6084, 0x6085)
 
 
 class CablePort(Protocol):
@@ -64,9 +66,17 @@ class CablePort(Protocol):
 
 class DriveEmulator(EmulatedNode):
     # controlword, modes of operation, max current, motor rated current, velocity window and
-    # threshold with their times
+    # threshold with their times, the profile's ramps
     WATCHED_OBJECTS = frozenset(
-        {0x6040, 0x6060, 0x6073, 0x6075, MAX_PROFILE_VELOCITY, *VELOCITY_WINDOW_OBJECTS}
+        {
+            0x6040,
+            0x6060,
+            0x6073,
+            0x6075,
+            MAX_PROFILE_VELOCITY,
+            *VELOCITY_WINDOW_OBJECTS,
+            *PROFILE_RAMPS,
+        }
     )
 
     def __init__(
@@ -100,6 +110,7 @@ class DriveEmulator(EmulatedNode):
         self._mode = 0
         self._windows = (0, 0, 0, 0)
         self._max_velocity = float("inf")  # 0x607F, counts/s, read once per write
+        self._ramps = (0, 0, 0)  # PROFILE_RAMPS, read once per write
         self.device_reset(application=True)
 
     # -- dictionary -----------------------------------------------------------------------------
@@ -119,6 +130,7 @@ class DriveEmulator(EmulatedNode):
             self._mode = self.mode  # the dictionary's values again, read once
             self._load_velocity_windows()
             self._load_max_velocity()
+            self._load_ramps()
             self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
 
@@ -150,12 +162,17 @@ class DriveEmulator(EmulatedNode):
             self._load_velocity_windows()
         elif index == MAX_PROFILE_VELOCITY:
             self._load_max_velocity()
+        elif index in PROFILE_RAMPS:
+            self._load_ramps()
         else:
             self._update_current_limit()
 
     def _load_velocity_windows(self) -> None:
         """0x606D-0x6070 as numbers, read once per write rather than every cycle."""
         self._windows = tuple(self._u16(index, 0) for index in VELOCITY_WINDOW_OBJECTS)
+
+    def _load_ramps(self) -> None:
+        self._ramps = tuple(U32.unpack(self.raw(index, 0))[0] for index in PROFILE_RAMPS)
 
     def _load_max_velocity(self) -> None:
         if self._has(MAX_PROFILE_VELOCITY, 0):
@@ -274,13 +291,14 @@ class DriveEmulator(EmulatedNode):
         return 0.0  # quick stop, fault reaction, or not enabled: stop
 
     def _ramp(self, current: float, target: float, dt: float) -> float:
+        acceleration, deceleration, quick_stop = self._ramps
         if self.state in STOPPING:
-            index = 0x6085
+            rate = quick_stop
         elif abs(target) > abs(current) and target * current >= 0:
-            index = 0x6083
+            rate = acceleration
         else:
-            index = 0x6084
-        step = U32.unpack(self.raw(index, 0))[0] * dt
+            rate = deceleration
+        step = rate * dt
         if abs(target - current) <= step:
             return target
         return current + step if target > current else current - step
