@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -44,6 +44,7 @@ SDO_REQUEST_BASE = 0x600
 #: missing PDO before it trips); the rig then runs on alone for ORPHANED_RUN_S
 ORPHANED_AFTER_S = 3.0
 ORPHANED_RUN_S = 1.0
+NO_NODES: tuple[EmulatedNode, ...] = ()  # a frame no node takes (telemetry, profiles)
 
 
 def project_eds(name: str) -> Path:
@@ -143,7 +144,7 @@ class HilNodeSet(can.Listener):
     def _forget_routes(self) -> None:
         self._routes = None
 
-    def _route(self, cob: int) -> list[EmulatedNode]:
+    def _route(self, cob: int) -> Sequence[EmulatedNode]:
         routes = self._routes
         if routes is None:
             routes = {}
@@ -151,7 +152,7 @@ class HilNodeSet(can.Listener):
                 for listened in n.listened_cob_ids():
                     routes.setdefault(listened, []).append(n)
             self._routes = routes
-        return routes.get(cob, [])
+        return routes.get(cob, NO_NODES)
 
     def on_sync(self) -> None:
         self.sync_count += 1
