@@ -48,13 +48,13 @@ class MemoryWire:
         self.name = name
         self.buses: list[MemoryBus] = []
         self.frames = 0  # frames carried so far
-        self._in_flight: deque[tuple[MemoryBus, can.Message]] = deque()
-        self._delivering = False
+        self.in_flight: deque[tuple[MemoryBus, can.Message]] = deque()
+        self.delivering = False  # a delivery loop is under way further up the call stack
         # by sender: (receiving bus, how it takes a frame, the listener or None) for every bus
         # that takes the sender's frames. A bus without filters takes them straight into its
         # queue (the deque's own append) or its listeners' ``on_message_received``: a frame
         # costs no Python call of the bus's own per receiver.
-        self._sinks: dict[MemoryBus, list[_Sink]] = {}
+        self.sinks: dict[MemoryBus, list[_Sink]] = {}
 
     def connect(self, bus: MemoryBus) -> None:
         self.buses.append(bus)
@@ -68,7 +68,7 @@ class MemoryWire:
     def rewire(self) -> None:
         """Recompute how each bus takes frames (a listener or a filter was added)."""
         sinks = [(bus, sink) for bus in self.buses for sink in bus._sinks()]
-        self._sinks = {
+        self.sinks = {
             sender: [
                 (bus, take, listener)
                 for bus, (take, listener) in sinks
@@ -77,19 +77,17 @@ class MemoryWire:
             for sender in self.buses
         }
 
-    def transmit(self, sender: MemoryBus, msg: can.Message) -> None:
-        msg.timestamp = time.time()
-        msg.channel = self.name
-        self._in_flight.append((sender, msg))
-        if self._delivering:
-            return  # the delivery loop further up the stack takes it, in order
-        self._delivering = True
+    def deliver(self) -> None:
+        """Hand the frames in flight to every bus that takes them, oldest first, including
+        those sent meanwhile (``MemoryBus.send`` queues them and calls this unless a delivery
+        is already under way)."""
+        self.delivering = True
         try:
-            in_flight = self._in_flight
+            in_flight = self.in_flight
             while in_flight:
                 source, frame = in_flight.popleft()
                 self.frames += 1
-                for bus, take, listener in self._sinks.get(source, ()):
+                for bus, take, listener in self.sinks.get(source, ()):
                     try:
                         take(frame)
                     except Exception as exc:
@@ -97,7 +95,7 @@ class MemoryWire:
                             raise
                         bus.listener_failed(listener, exc)
         finally:
-            self._delivering = False
+            self.delivering = False
 
 
 _WIRES: dict[str, MemoryWire] = {}
@@ -195,7 +193,12 @@ class MemoryBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self._is_shutdown:
             raise can.CanOperationError(f"{self.channel_info} is shut down")
-        self.wire.transmit(self, msg)
+        wire = self.wire
+        msg.timestamp = time.time()
+        msg.channel = wire.name
+        wire.in_flight.append((self, msg))
+        if not wire.delivering:  # else the delivery further up the stack takes it, in order
+            wire.deliver()
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
         """The oldest queued frame. Filters were applied on delivery. In one thread an empty

@@ -73,11 +73,14 @@ class ImuNode(EmulatedNode):
 
 
 FULL_SCALE = struct.pack("<h", 0x7FFF)  # INTEGER16's largest reading
+AI_OFFSET = 0x6124  # CiA 404 analog input offset, per channel, in the PDO's force units
 
 
 class LoadCellNode(EmulatedNode):
     """Both heel load cells, sampled on every SYNC (1 kHz), CiA 404 analog inputs 0x7130:
     channel 1 the left leg's, channel 2 the right's (``ports``, in that order)."""
+
+    WATCHED_OBJECTS = frozenset({AI_OFFSET})
 
     def __init__(
         self,
@@ -90,11 +93,25 @@ class LoadCellNode(EmulatedNode):
         self.channels = tuple(enumerate(ports, start=1))
         self.saturated: set[int] = set()  # an injected fault: channels stuck at full scale
         self.stuck_n: dict[int, float] = {}  # an injected fault: channels stuck at a reading
+        self._offsets_n: dict[int, float] = {}  # AI_OFFSET in N, read once per write
+        self.device_reset(application=True)
+
+    def device_reset(self, application: bool) -> None:
+        self._load_offsets()
+
+    def on_object_written(self, index: int, subindex: int, data: bytes) -> None:
+        self._load_offsets()  # AI_OFFSET, the one watched
+
+    def _load_offsets(self) -> None:
+        self._offsets_n = {
+            channel: struct.unpack("<i", self.raw(AI_OFFSET, channel))[0] * plan.FORCE_SCALE
+            for channel, _ in self.channels
+        }
 
     def device_step(self, t: float) -> None:
+        offsets = self._offsets_n
         for channel, port in self.channels:
-            offset = struct.unpack("<i", self.raw(0x6124, channel))[0] * plan.FORCE_SCALE
-            force = port.load_cell_force() - offset
+            force = port.load_cell_force() - offsets[channel]
             if channel in self.saturated:
                 self._store(0x7130, channel, FULL_SCALE)
                 continue
