@@ -101,9 +101,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _can_spec(args: argparse.Namespace) -> str | None:
-    """The --can flag, checked early so a typo is a usage error, not a crash later."""
+    """The --can flag, checked early so a typo is a usage error, not a crash later. ``-``:
+    the first line of stdin (``exo run`` starts the controller while the HIL is still
+    starting, and hands it the bus once the HIL has its port)."""
     from firmware_py.canbus.transport import TransportError, parse_can_spec
 
+    if args.can == "-":
+        args.can = sys.stdin.readline().strip()
+        if not args.can:
+            raise CliError("--can -: no bus on stdin")
     if args.can:
         try:
             parse_can_spec(args.can)
@@ -490,8 +496,8 @@ def _add_can(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--can",
         metavar="SPEC",
-        help="virtual[:CHANNEL], socketcan:CHANNEL or socketcand:HOST:PORT "
-        "(default: CAN_INTERFACE/CAN_CHANNEL from the environment)",
+        help="virtual[:CHANNEL], socketcan:CHANNEL or socketcand:HOST:PORT; - reads it from "
+        "stdin's first line (default: CAN_INTERFACE/CAN_CHANNEL from the environment)",
     )
 
 

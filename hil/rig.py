@@ -13,6 +13,7 @@ progression on the belt with the ankle's compliance (``plant.human``), the tread
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -183,7 +184,13 @@ class Rig:
         rng = np.random.default_rng(config.seed + 1)
         self.legs = {side: LegWorld(side, self.person, config, rng) for side in SIDES}
         self.t = 0.0
-        self.end_s = self._planned_end()
+
+    @functools.cached_property
+    def end_s(self) -> float:
+        """When the run ends: the left leg's gait cycles done (``_planned_end``), worked out
+        when first asked for. The HIL's process never asks (the controller ends the run),
+        and it starts 0.2-0.4 s sooner for it."""
+        return self._planned_end()
 
     @property
     def description(self) -> str:

@@ -88,8 +88,9 @@ def measure_breakdown(opts: RunOptions, work: Path) -> dict:
 
 def measure_in_process(opts: RunOptions, work: Path) -> dict:
     rig = make_rig(opts)
+    duration, params = rig.end_s, controller_params(opts)  # the run's plan, before the clock
     started = time.perf_counter()
-    run = run_engine(rig, controller_params(opts), rig.end_s, log_path=work / "bus.log")
+    run = run_engine(rig, params, duration, log_path=work / "bus.log")
     wall = time.perf_counter() - started
     assert run.master is not None, run.result.fault
     simulated = run.master.t

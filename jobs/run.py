@@ -26,6 +26,7 @@ Real-time runs are left to the scheduler.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -134,11 +135,16 @@ def viz_listener_command(spec: str, rrd: Path, lockstep: bool) -> list[str]:
 
 
 def _run_processes(
-    opts: RunOptions, spec: str, duration: float, hil_extra: tuple[str, ...] = ()
+    opts: RunOptions,
+    spec: str,
+    duration: float,
+    hil_extra: tuple[str, ...] = (),
+    startup_cpus: set[int] | None = None,
 ) -> None:
     """HIL process first (wait for it to listen), the Rerun listener if asked, then the
     controller; the HIL and the listener end when the controller stops the network. The HIL's
-    ready line names the bus the others join (a serving HIL's own port)."""
+    ready line names the bus the others join (a serving HIL's own port). ``startup_cpus``:
+    where the controller may start, beside the HIL (default: where this process runs)."""
     kills = any(parse_fault(f).name == "controller-kill" for f in opts.faults)
     hil = subprocess.Popen(
         _exo("hil", "--can", spec, *hil_args(opts), *hil_extra),
@@ -146,6 +152,18 @@ def _run_processes(
         stdin=subprocess.PIPE if kills else None,  # where it is told whom to kill
         text=True,
     )
+    # The controller starts at once and imports while the HIL starts, on another CPU where
+    # there is one (0.4 s of a run's start); it waits for its bus on stdin (``--can -``) and
+    # joins the run's CPUs before it gets it.
+    shared_cpus = os.sched_getaffinity(0)
+    ctrl = subprocess.Popen(
+        _exo("controller", "--can", "-", *controller_args(opts, duration)),
+        stdin=subprocess.PIPE,
+        text=True,
+    )
+    others = (startup_cpus or shared_cpus) - shared_cpus
+    with contextlib.suppress(OSError):  # the controller may have exited (a bad argument)
+        os.sched_setaffinity(ctrl.pid, others or shared_cpus)
     listener = None
     try:
         assert hil.stdout is not None
@@ -161,7 +179,7 @@ def _run_processes(
             )
             assert listener.stdout is not None
             listener.stdout.readline()  # "listening on ...": it has joined the bus
-        ctrl = subprocess.Popen(_exo("controller", "--can", join, *controller_args(opts, duration)))
+        _hand_bus(ctrl, join, shared_cpus)
         if kills:
             assert hil.stdin is not None
             hil.stdin.write(f"{ctrl.pid}\n")
@@ -173,10 +191,20 @@ def _run_processes(
         if listener is not None:
             listener.wait(timeout=120)
     finally:
-        for proc in (hil, listener):
+        for proc in (hil, listener, ctrl):
             if proc is not None and proc.poll() is None:
                 proc.terminate()
                 proc.wait(timeout=10)
+
+
+def _hand_bus(ctrl: subprocess.Popen, join: str, cpus: set[int]) -> None:
+    """The controller onto the run's CPUs, then its bus on its stdin. One that has already
+    exited (it refused an argument, and said why) is left to the caller's ``wait``."""
+    assert ctrl.stdin is not None
+    with contextlib.suppress(OSError):
+        os.sched_setaffinity(ctrl.pid, cpus)
+        ctrl.stdin.write(f"{join}\n")
+        ctrl.stdin.close()
 
 
 def _save_rrd(opts: RunOptions) -> None:
@@ -213,14 +241,16 @@ def _run_in_process(opts: RunOptions, rig: Rig, duration: float) -> None:
             raise RunError("the controller's log could not be written: " + "; ".join(unwritten))
 
 
-def _run_on_socketcan(opts: RunOptions, spec: str, duration: float) -> None:
+def _run_on_socketcan(
+    opts: RunOptions, spec: str, duration: float, startup_cpus: set[int] | None = None
+) -> None:
     from firmware_py.canbus.transport import open_bus
 
     bus = open_bus(spec)
     logger = bus_logger(str(opts.out_dir / "bus.log"), lockstep=not opts.realtime)
     notifier = can.Notifier(bus, [logger], 0.05)
     try:
-        _run_processes(opts, spec, duration)
+        _run_processes(opts, spec, duration, startup_cpus=startup_cpus)
     finally:
         notifier.stop()
         logger.stop()
@@ -277,16 +307,17 @@ def run_job(opts: RunOptions) -> dict:
     rig = make_rig(opts)  # the controller's duration and the report's description
     duration = rig.end_s
     started = time.perf_counter()
+    machine_cpus = set(usable_cpus())
     with sharing_one_cpu(lockstep_cpu(opts)):
         if opts.can is None:  # the HIL is the hub (socketcand_server) and writes bus.log
             bus_log = ("--bus-log", str(opts.out_dir / "bus.log"))
-            _run_processes(opts, f"serve:{HUB_HOST}:0", duration, bus_log)
+            _run_processes(opts, f"serve:{HUB_HOST}:0", duration, bus_log, machine_cpus)
             transport = "the HIL's hub (separate processes)"
         elif opts.can.startswith("virtual"):
             _run_in_process(opts, rig, duration)
             transport = "the in-memory bus (one process, one thread)"
         else:
-            _run_on_socketcan(opts, opts.can, duration)
+            _run_on_socketcan(opts, opts.can, duration, machine_cpus)
             transport = f"{opts.can} (separate processes)"
     wall = time.perf_counter() - started
     live_listener = opts.viz and not (opts.can or "").startswith("virtual")

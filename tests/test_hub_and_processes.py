@@ -2,6 +2,7 @@
 the bus: the HIL in ``exo run``), the controller and the HIL as separate processes, and the
 bus log."""
 
+import io
 import json
 import queue
 import threading
@@ -14,6 +15,7 @@ import pytest
 
 from firmware_py.canbus import dbc
 from firmware_py.canbus.transport import close_bus, open_bus
+from firmware_py.cli import main
 from jobs.bus_hub import run_hub
 from jobs.run import RunOptions, run_job
 
@@ -145,3 +147,17 @@ def test_recorded_bus_log_decodes_to_what_the_nodes_sent(hub_run):
     sent = np.load(out / "hil.npz")["left_load_cell"]  # what the amplifier node digitised
     assert len(forces) == len(sent) == positions
     assert np.max(np.abs(np.asarray(forces) - sent)) <= 0.051  # 0.1 N resolution
+
+
+@pytest.mark.parametrize(
+    ("stdin", "error"),
+    [("", "--can -: no bus on stdin"), ("nonsense:7\n", "nonsense")],
+)
+def test_a_controller_waiting_for_its_bus_on_stdin_refuses_none_or_a_bad_one(
+    monkeypatch, capsys, stdin, error
+):
+    """``exo run`` starts the controller before the HIL has its port and hands it the bus on
+    stdin (``--can -``): an empty or malformed line is a usage error, not a crash."""
+    monkeypatch.setattr("sys.stdin", io.StringIO(stdin))
+    assert main(["controller", "--can", "-", "--duration", "1"]) == 2
+    assert error in capsys.readouterr().err
