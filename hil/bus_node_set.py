@@ -60,7 +60,7 @@ class HilNodeSet(can.Listener):
         # the nodes send through the link, where faults of the bus are injected (hil.link)
         self.link = Link(bus, seed=rig.config.seed)
         self.network = canopen.Network(self.link)  # no notifier: frames are dispatched in run()
-        legs = rig.legs  # each node's port into the physics: its leg's LegWorld
+        legs = rig.legs  # each node's port into the physics: its leg's (LegWorld, LegImu)
         drive_od = drive_od or project_eds("exo_drive.eds")
         motor = rig.config.device.drive
         self.drives = {
@@ -74,7 +74,7 @@ class HilNodeSet(can.Listener):
             for i, s in enumerate(SIDES)
         }
         self.imus = {
-            s: ImuNode(plan.imu(s), project_eds("exo_imu.eds"), legs[s], serial=200 + i)
+            s: ImuNode(plan.imu(s), project_eds("exo_imu.eds"), legs[s].imu, serial=200 + i)
             for i, s in enumerate(SIDES)
         }
         self.loadcell = LoadCellNode(
@@ -120,7 +120,8 @@ class HilNodeSet(can.Listener):
         if msg.is_error_frame or msg.is_remote_frame:
             return
         self.frames += 1
-        if not self.link.passes(msg):
+        link = self.link
+        if not (link.healthy or link.passes(msg)):
             return  # lost on the way to the nodes (a fault of the bus)
         cob = msg.arbitration_id
         if cob == plan.SYNC_COB_ID:

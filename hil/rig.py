@@ -27,7 +27,7 @@ from hil.faults import FaultSpec
 from hil.plant.cable import CableState, step_cable
 from hil.plant.human import LegKinematicsTruth, Person, PersonParams
 from hil.plant.motor import MotorState, VelocityLoop, step_motor
-from hil.plant.sensors import ImuSample, LegImu, LoadCell
+from hil.plant.sensors import LegImu, LoadCell
 from hil.plant.treadmill import Treadmill
 
 SIDES = ("left", "right")
@@ -161,9 +161,6 @@ class LegWorld:
                 self.cable_params, self.cable, dt, m.retraction_mm, self.kin.dorsiflexion
             )
         return self.motor.retraction_mm, self.motor.speed_mm_s, self.motor.current_a
-
-    def imu_arrivals(self, t: float) -> list[ImuSample]:
-        return self.imu.arrivals(t)
 
     def load_cell_force(self) -> float:
         """What the load cell amplifier digitises now (also kept as ``last_reading``)."""

@@ -31,6 +31,7 @@ from firmware_py.core.supervisor import Mode
 from firmware_py.master.runtime import ControllerMaster
 from firmware_py.master.trace import CycleTrace
 from hil.bus_node_set import HilNodeSet
+from hil.plant.sensors import LegImu
 from hil.rig import LegWorld, Rig
 from hil.truth import TruthRecorder
 
@@ -43,7 +44,7 @@ INSTRUMENTED: tuple[tuple[type, str, str], ...] = (
     (ExoController, "on_imu", "core"),
     (Rig, "advance", "plant"),
     (LegWorld, "drive_step", "plant"),
-    (LegWorld, "imu_arrivals", "plant"),
+    (LegImu, "arrivals", "plant"),
     (LegWorld, "load_cell_force", "plant"),
     (MemoryWire, "deliver", "bus"),
     (MemoryBus, "send", "bus"),

@@ -18,9 +18,9 @@ from hil.plant.sensors import ImuSample
 
 
 class ImuPort(Protocol):
-    """A leg's IMUs in the rig (``hil.rig.LegWorld``)."""
+    """A leg's IMUs in the rig (``hil.plant.sensors.LegImu``)."""
 
-    def imu_arrivals(self, t: float) -> list[ImuSample]:
+    def arrivals(self, t: float) -> list[ImuSample]:
         """The leg's IMU samples that have reached the bus by ``t`` (sensor frame), in order."""
         ...
 
@@ -56,7 +56,7 @@ class ImuNode(EmulatedNode):
         self._drops = random.Random(spec.node_id)
 
     def device_step(self, t: float) -> None:
-        for sample in self.port.imu_arrivals(t):
+        for sample in self.port.arrivals(t):
             if self.drop_share and self._drops.random() < self.drop_share:
                 self.samples = (self.samples + 1) & 0xFFFF
                 continue  # sampled, never on the bus
