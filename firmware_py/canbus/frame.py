@@ -4,8 +4,7 @@
 one costs 1.2 us here, and a lock-step cycle builds five or six (the SYNC's answers, the
 command, telemetry), on both sides of the bus. ``DataFrame`` is a ``can.Message`` (python-can,
 canopen and the loggers take it as one) whose constructor sets the same fields directly from
-the two that vary, and keeps the data it is given: a third of the cost. Any other frame is a
-plain ``can.Message``.
+the two that vary: half the cost. Any other frame is a plain ``can.Message``.
 """
 
 from __future__ import annotations
@@ -36,11 +35,10 @@ class DataFrame(can.Message):
         self.is_rx = True
         self.bitrate_switch = False
         self.error_state_indicator = False
-        # kept as given, bytes or bytearray: a sent frame is read only (every reader here,
-        # python-can's and canopen's take either), and copying it into a bytearray cost a
-        # quarter of the frame
-        self.data = data
-        self.dlc = len(data)
+        # a bytearray, as can.Message's: some of python-can's interfaces change a sent frame's
+        # data in place (gs_usb pads it to 8 bytes), which bytes would not allow
+        self.data = data if type(data) is bytearray else bytearray(data)
+        self.dlc = len(self.data)
 
 
 def restamped(msg: can.Message, timestamp: float, is_rx: bool, channel: str) -> can.Message:

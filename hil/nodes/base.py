@@ -104,6 +104,9 @@ class _PdoConfig:
         self.sampled = tuple(((index, subindex), size) for index, subindex, size in self.entries)
 
 
+_FRAME_DATA = bytearray()  # bytearray.join builds a bytearray: no copy when it becomes a frame
+
+
 class EmulatedNode:
     """A LocalNode with PDOs, simulated-time heartbeat and EMCY history."""
 
@@ -479,7 +482,8 @@ class EmulatedNode:
             else:
                 self.node.set_data(index, subindex, value)
 
-    def _sample_tpdo(self, cfg: _PdoConfig) -> bytes:
+    def _sample_tpdo(self, cfg: _PdoConfig) -> bytearray:
+        """The TPDO's data now, joined straight into the bytearray a frame holds."""
         cache = self._cache
         parts = []
         for key, size in cfg.sampled:
@@ -487,7 +491,7 @@ class EmulatedNode:
             if value is None:
                 value = self.raw(*key)
             parts.append(value[:size])
-        return b"".join(parts)
+        return _FRAME_DATA.join(parts)
 
     def raw(self, index: int, subindex: int) -> bytes:
         """The object's current value as bytes (cached; kept current by every write)."""
@@ -498,7 +502,7 @@ class EmulatedNode:
         return value
 
     # -- helpers --------------------------------------------------------------------------------
-    def _send(self, cob_id: int, data: bytes) -> None:
+    def _send(self, cob_id: int, data: bytes | bytearray) -> None:
         """A PDO or heartbeat, straight onto the network's bus. canopen's ``send_message``
         takes a lock and checks a notifier thread for errors on every frame; a node set is
         driven by one thread and has no notifier, so both are left out (its SDO, NMT and EMCY
