@@ -141,10 +141,11 @@ def _run_processes(
     hil_extra: tuple[str, ...] = (),
     startup_cpus: set[int] | None = None,
 ) -> None:
-    """HIL process first (wait for it to listen), the Rerun listener if asked, then the
-    controller; the HIL and the listener end when the controller stops the network. The HIL's
-    ready line names the bus the others join (a serving HIL's own port). ``startup_cpus``:
-    where the controller may start, beside the HIL (default: where this process runs)."""
+    """The HIL process and the controller's start together; once the HIL listens, the Rerun
+    listener if asked, then the controller is handed the bus; the HIL and the listener end when
+    the controller stops the network. The HIL's ready line names the bus the others join (a
+    serving HIL's own port). ``startup_cpus``: where the controller may start, beside the HIL
+    (default: where this process runs)."""
     kills = any(parse_fault(f).name == "controller-kill" for f in opts.faults)
     hil = subprocess.Popen(
         _exo("hil", "--can", spec, *hil_args(opts), *hil_extra),
