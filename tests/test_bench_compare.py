@@ -51,3 +51,31 @@ def test_counts_below_one_are_refused(flag):
     )
     assert done.returncode == 2
     assert "at least 1" in done.stderr
+
+
+def test_instructions_per_sync_is_the_walk_between_the_two_runs(monkeypatch):
+    """The start (imports, boot, standing) is in both runs and cancels: what is left is the
+    longer run's extra instructions over its extra SYNCs."""
+    runs = {2: (9_000_000_000, 9_000), 6: (12_000_000_000, 13_000)}
+    monkeypatch.setattr(bench_compare, "instructions", lambda tree, cycles: runs[cycles])
+    figures = bench_compare.instructions_per_sync(Path("."))
+    assert figures["instructions_per_sync"] == 750_000.0
+
+
+def test_valgrinds_count_is_read_from_its_summary(monkeypatch, tmp_path):
+    summary = "==4242== \n==4242== I   refs:      6,955,195,029\n"
+
+    class Done:
+        returncode, stdout, stderr = 0, "7098\n", summary
+
+    monkeypatch.setattr(bench_compare.subprocess, "run", lambda *a, **k: Done())
+    assert bench_compare.instructions(tmp_path, 1) == (6_955_195_029, 7098)
+
+
+def test_counting_without_valgrind_says_what_is_missing(monkeypatch, tmp_path):
+    def missing(*args, **kwargs):
+        raise FileNotFoundError("valgrind")
+
+    monkeypatch.setattr(bench_compare.subprocess, "run", missing)
+    with pytest.raises(SystemExit, match="needs valgrind"):
+        bench_compare.instructions(tmp_path, 1)
