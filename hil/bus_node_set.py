@@ -120,8 +120,7 @@ class HilNodeSet(can.Listener):
         if msg.is_error_frame or msg.is_remote_frame:
             return
         self.frames += 1
-        link = self.link
-        if not (link.healthy or link.passes(msg)):
+        if not self.link.passes(msg):
             return  # lost on the way to the nodes (a fault of the bus)
         cob = msg.arbitration_id
         if cob == plan.SYNC_COB_ID:

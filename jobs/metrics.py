@@ -103,7 +103,8 @@ def _pearson(a: np.ndarray | list[float], b: np.ndarray) -> float:
     return float(np.corrcoef(a, b)[0, 1])
 
 
-def _mean_of(strides: list[dict], key: str, reduce) -> float | None:
+def _over_strides(strides: list[dict], key: str, reduce) -> float | None:
+    """``reduce`` (mean, sd) of ``key`` over the strides that have it (None: none has)."""
     values = [s[key] for s in strides if s.get(key) is not None]
     return float(reduce(values)) if values else None
 
@@ -125,8 +126,8 @@ def summarize(strides: list[dict]) -> dict:
         return {"assisted_strides": 0, "mean": {}, "sd": {}}
     return {
         "assisted_strides": len(assisted),
-        "mean": {k: _mean_of(assisted, k, np.mean) for k in keys},
-        "sd": {k: _mean_of(assisted, k, np.std) for k in keys},
+        "mean": {k: _over_strides(assisted, k, np.mean) for k in keys},
+        "sd": {k: _over_strides(assisted, k, np.std) for k in keys},
     }
 
 

@@ -68,7 +68,6 @@ CW_FAULT_RESET = 0x0080
 
 
 @functools.cache  # pure, a handful of distinct words, and read on every SYNC of each drive
-@functools.cache  # a handful of words in a run, decoded twice a millisecond
 def decode_statusword(statusword: int) -> State:
     for mask, value, state in _STATUS_PATTERNS:
         if statusword & mask == value:

@@ -55,7 +55,4 @@ class StandingZeroing:
                 self.tare[side] = sum(values) / len(values) if values else 0.0
                 values.clear()
             self.tared = True
-        tare, out = self.tare, {}
-        for side, value in raw.items():  # a loop: a comprehension is a call more (3.11)
-            out[side] = value - tare[side]
-        return out
+        return {side: value - self.tare[side] for side, value in raw.items()}

@@ -45,6 +45,7 @@ from firmware_py.master.trace import CycleTrace
 MODE_CODES = {m: i for i, m in enumerate(Mode)}
 CONTROLLER_HEARTBEAT_SYNCS = plan.heartbeat_ms(plan.CONTROLLER) * plan.CONTROL_RATE_HZ // 1000
 LOCKSTEP_DEADLINE_S = 2.0  # wall clock allowed for a cycle's TPDOs in lock-step
+NOT_COMING = "(in memory: it will not come)"  # why a missing TPDO is not waited for
 REALTIME_MISSED_CYCLES = 10  # real time: a TPDO older than this many SYNCs (10 ms) is a fault
 # Real time: how long after its SYNC the cycle waits for that SYNC's TPDOs before it computes
 # with the latest ones it has (the previous cycle's), leaving the rest of the period (the
@@ -389,15 +390,16 @@ class ControllerMaster:
             while queue:
                 receive(queue.popleft())
             if len(raw) < required:
-                self._feedback_missing("(in memory: it will not come)")
+                self._feedback_missing(NOT_COMING)
             return
-        # on a bus that delivers at once (the in-memory one) a missing frame will not come
+        # on a bus that delivers at once (the in-memory one behind a proxy) a missing frame
+        # will not come either
         wait_s = 0.0 if getattr(self.bus, "delivers_at_once", False) else LOCKSTEP_DEADLINE_S
         deadline = time.monotonic() + wait_s
         while len(raw) < required:
             msg = recv(max(deadline - time.monotonic(), 0.0))  # at once when one is queued
             if msg is None:
-                waited = f"within {wait_s:.1f} s" if wait_s else "(in memory: it will not come)"
+                waited = f"within {wait_s:.1f} s" if wait_s else NOT_COMING
                 self._feedback_missing(waited)
                 return
             receive(msg)

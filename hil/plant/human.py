@@ -66,7 +66,10 @@ class LegKinematicsTruth(NamedTuple):
     foot_rate: float
     ankle_moment: float  # N m/kg, biological
     in_stance: bool
-    dorsiflexion: float  # deg: shank_angle + foot_pitch (kept: read several times a period)
+
+    @property
+    def dorsiflexion(self) -> float:
+        return self.shank_angle + self.foot_pitch
 
 
 class LegProgression:
@@ -205,7 +208,7 @@ class Person:
         """The leg's angles now, the ankle yielding to the cable force in stance."""
         leg = self.legs[side]
         if self.t < self.start_s:  # standing upright, foot flat
-            return LegKinematicsTruth(0.0, 0.0, 0.0, 0.0, 0.0, True, 0.0)
+            return LegKinematicsTruth(0.0, 0.0, 0.0, 0.0, 0.0, True)
         shape = self.shape()
         fraction = leg.fraction
         shank, shank_slope, foot, foot_slope, moment = shape.table.evaluate(fraction)
@@ -230,13 +233,6 @@ class Person:
             shank, foot, moment = w * shank, w * foot, w * moment
         torque_nm = force_n * self.params.lever_arm_mm / 1000.0 if stance else 0.0
         yield_deg, yield_rate = self._yield(side, torque_nm / self.k_ankle)
-        foot_pitch = foot - yield_deg
         return LegKinematicsTruth(
-            shank,
-            shank_rate,
-            foot_pitch,
-            foot_rate - yield_rate,
-            moment,
-            stance,
-            shank + foot_pitch,
+            shank, shank_rate, foot - yield_deg, foot_rate - yield_rate, moment, stance
         )
