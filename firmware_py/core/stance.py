@@ -26,7 +26,7 @@ motion it commands.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass
 
 from firmware_py.core.tendon import TendonModel
 from firmware_py.params import StanceParams
@@ -34,8 +34,9 @@ from firmware_py.params import StanceParams
 SLACK_FORCE_N = 4.0  # a cable below this force is slack
 
 
-class StanceCommand(NamedTuple):
-    """Eq. 11's command and its parts (a NamedTuple: built every millisecond of stance)."""
+@dataclass(slots=True)
+class StanceCommand:
+    """Eq. 11's command and its parts (built every millisecond of stance)."""
 
     velocity: float  # V_stance,cmd, mm/s retraction (Eq. 11)
     feedback: float  # V_FB (Eq. 10)

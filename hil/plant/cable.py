@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 DEG = math.pi / 180.0
 
@@ -82,8 +81,9 @@ class CableParams:
         return self.slack_mm + u * self.reference_stretch_mm
 
 
-class CableState(NamedTuple):
-    """The cable's state after a step (a NamedTuple: built every millisecond)."""
+@dataclass(slots=True)
+class CableState:
+    """The cable's state after a step (built every millisecond)."""
 
     force_n: float = 0.0  # at the heel load cell
     motor_tension_n: float = 0.0  # at the pulley

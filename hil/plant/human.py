@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
@@ -57,8 +56,9 @@ class PersonParams:
     k_ankle_nm_per_deg_kg: float = 0.08
 
 
-class LegKinematicsTruth(NamedTuple):
-    """One leg's true motion now (a NamedTuple: built every millisecond)."""
+@dataclass(slots=True)
+class LegKinematicsTruth:
+    """One leg's true motion now (built every millisecond)."""
 
     shank_angle: float  # deg
     shank_rate: float  # deg/s

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 #: the GP 22 HP gearhead's inertia at its input shaft, g cm^2 (as recalled from maxon's data)
 GEARHEAD_INPUT_INERTIA_GCM2 = 0.5
@@ -104,8 +103,9 @@ class MotorParams:
         return speed if speed > 0.0 else 0.0
 
 
-class MotorState(NamedTuple):
-    """The motor's state after a step (a NamedTuple: built every millisecond)."""
+@dataclass(slots=True)
+class MotorState:
+    """The motor's state after a step (built every millisecond)."""
 
     speed_mm_s: float = 0.0  # cable speed at the pulley, retraction positive
     retraction_mm: float = 0.0

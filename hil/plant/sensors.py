@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
@@ -81,7 +80,8 @@ class LoadCellParams:
     zero_drift_n_per_min: float = 0.0
 
 
-class ImuSample(NamedTuple):
+@dataclass(slots=True)
+class ImuSample:
     """One sample as it leaves the radio: its channels in the sensor frame, and when it
     arrives on the bus (true time, s)."""
 
