@@ -13,6 +13,7 @@ from canopen.sdo.exceptions import SdoAbortedError
 from firmware_py.canbus import cia402, plan
 from firmware_py.canbus.cia402 import Command, State
 from firmware_py.master.boot import BootError, NetworkBoot
+from hil.nodes.drive import DriveEmulator
 from tests.bus_support import client_network, collecting, hil_on_memory_bus, new_channel
 
 
@@ -250,24 +251,21 @@ def test_short_rpdo_is_an_emcy(booted):
     assert codes == {0x8210}
 
 
-def test_a_failed_boot_leaves_no_drive_enabled():
+def test_a_failed_boot_leaves_no_drive_enabled(monkeypatch):
     """drive_right ends every controlword in Fault: the boot fails on it, after drive_left was
     enabled, and drive_left is disabled again before the error is raised."""
     channel = new_channel()
 
-    def stuck_in_fault(nodes):
-        right = nodes.drives["right"]
-        written = right.on_object_written
+    written = DriveEmulator.on_object_written
 
-        def fault_again(index, subindex, data):
-            written(index, subindex, data)
-            if index == 0x6040:
-                right.inject_fault()
+    def fault_again(drive: DriveEmulator, index: int, subindex: int, data: bytes) -> None:
+        written(drive, index, subindex, data)
+        if drive.spec.side == "right" and index == 0x6040:
+            drive.inject_fault()
 
-        right.on_object_written = fault_again
-
+    monkeypatch.setattr(DriveEmulator, "on_object_written", fault_again)
     with (
-        hil_on_memory_bus(channel, prepare=stuck_in_fault) as nodes,
+        hil_on_memory_bus(channel) as nodes,
         client_network(channel) as (network, _),
     ):
         boot = NetworkBoot(network, log=lambda line: None)

@@ -14,6 +14,7 @@ from firmware_py.canbus.cia402 import State
 from firmware_py.canbus.memory_bus import MemoryBus
 from firmware_py.master import configuration
 from firmware_py.master.dry_run import dry_run, format_table
+from hil.nodes.drive import DriveEmulator
 from tests.bus_support import hil_on_memory_bus, new_channel
 
 
@@ -22,19 +23,15 @@ def _dry_run(prepare=None, dcf_files=None):
     channel = new_channel()
     states: list[State] = []
 
-    def watch(nodes):
-        if prepare is not None:
-            prepare(nodes)
-        for drive in nodes.drives.values():
-            step = drive.device_step
+    step = DriveEmulator.device_step
 
-            def recorded(t, drive=drive, step=step):
-                states.append(drive.state)
-                step(t)
+    def recorded(drive: DriveEmulator, t: float) -> None:
+        states.append(drive.state)
+        step(drive, t)
 
-            drive.device_step = recorded
-
-    with hil_on_memory_bus(channel, prepare=watch):
+    with pytest.MonkeyPatch.context() as patch, hil_on_memory_bus(channel, prepare=prepare):
+        # the class's: a node's attributes are slots, no instance takes a method of its own
+        patch.setattr(DriveEmulator, "device_step", recorded)
         # as `exo controller` opens it: a bus the master reads in its own thread
         bus = MemoryBus(channel)
         try:

@@ -7,6 +7,7 @@ import pytest
 
 from firmware_py.master import runtime
 from firmware_py.params import ControllerParams
+from hil.nodes.sensors import LoadCellNode
 from jobs.engine import EngineError, run_engine
 from jobs.options import RunOptions, usable_cpus
 from jobs.run import lockstep_cpu, sharing_one_cpu
@@ -17,15 +18,13 @@ def test_a_crashed_node_set_ends_the_run_with_its_error(monkeypatch):
     monkeypatch.setattr(runtime, "LOCKSTEP_DEADLINE_S", 0.2)
     rig = standing_rig(strides=1)
 
-    def break_the_load_cell(nodes):
-        def crash(t: float) -> None:  # before its unchanging reading would trip (20 ms)
-            if t >= 0.01:
-                raise RuntimeError("load cell firmware bug")
+    def crash(node: LoadCellNode, t: float) -> None:  # before its unchanging reading trips
+        if t >= 0.01:  # (20 ms)
+            raise RuntimeError("load cell firmware bug")
 
-        nodes.loadcell.device_step = crash
-
+    monkeypatch.setattr(LoadCellNode, "device_step", crash)  # one load-cell node in a rig
     with pytest.raises(EngineError, match="load cell firmware bug") as failure:
-        run_engine(rig, ControllerParams(), rig.end_s, prepare=break_the_load_cell)
+        run_engine(rig, ControllerParams(), rig.end_s)
     assert isinstance(failure.value.__cause__, RuntimeError)
 
 

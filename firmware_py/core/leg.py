@@ -83,6 +83,20 @@ HOLD_BEFORE_CALIBRATION = LegCommand(0.0, True, Mode.PRETENSION, False)
 class LegController:
     """Supervisor, stance tracking and swing quasi-slack control of one leg."""
 
+    # Slotted, as ControllerMaster is: past 30 instance attributes CPython 3.11 no longer
+    # specialises their loads, and a leg's are read every millisecond.
+    # fmt: off
+    __slots__ = (
+        "_await_contact", "_contact_shank", "_flat_in_swing", "_foot_flat_since", "_last_f_des",
+        "_last_fb", "_last_t", "_migration_pending", "_migration_samples", "_mode_since",
+        "_pretension_start", "_release_to", "_shank_still_since", "_shutdown_requested_at",
+        "_static_since", "_sup", "_walking", "assisted_contacts", "df_predictor", "fault",
+        "home_mm", "max_dorsiflexion", "mode", "name", "params", "phases_inverted",
+        "pretensioned", "release_mm", "shank_predictor", "silent_contacts", "stance", "swing",
+        "tendon", "tracker",
+    )
+    # fmt: on
+
     def __init__(self, params: ControllerParams, name: str = "leg") -> None:
         self.params = params
         self._sup = params.supervisor

@@ -78,6 +78,22 @@ UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_
 class ControllerMaster:
     """Boots the network, then runs the bilateral controller SYNC by SYNC."""
 
+    # Slotted: past 30 instance attributes CPython 3.11 no longer specialises a class's
+    # attribute and method loads, and the cycle reads these every millisecond (with
+    # LegController's slots 2 % of a lock-step cycle, counted). A misspelt one is an error.
+    # fmt: off
+    __slots__ = (
+        "_cmd_cob", "_controlword", "_fb_cob", "_fb_unpack", "_feedback_raw", "_force_last",
+        "_force_repeats", "_gc", "_heartbeat_seen", "_heartbeat_sent_at", "_heartbeat_timeout",
+        "_imu_cob", "_imu_last", "_imu_repeats", "_in_memory", "_last_feedback",
+        "_last_profile_t", "_last_seen", "_last_sync_stamp", "_length", "_next_heartbeat_check",
+        "_pending_events", "_position", "_profiles_sent", "_required", "_required_set",
+        "_speed", "_stall", "_stop_request", "_sync_msg", "_sync_seen_at", "_sync_task",
+        "_syncs_pending", "bus", "dt", "exo", "fault_reason", "kernel_sync", "log",
+        "loop_wall_s", "realtime", "scaling", "sync_count", "t", "timing", "trace", "zeroing",
+    )
+    # fmt: on
+
     def __init__(
         self,
         bus: can.BusABC,

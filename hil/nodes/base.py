@@ -110,6 +110,18 @@ _FRAME_DATA = bytearray()  # bytearray.join builds a bytearray: no copy when it 
 class EmulatedNode:
     """A LocalNode with PDOs, simulated-time heartbeat and EMCY history."""
 
+    # Slotted, and so is each kind of node: a drive's 39 attributes are past the 30 beyond
+    # which CPython 3.11 no longer specialises their loads, read on every frame and SYNC
+    # (2.5 % of a lock-step cycle, counted). A test patches a method on the class.
+    # fmt: off
+    __slots__ = (
+        "_cache", "_consumed", "_cyclic_tpdos", "_event_sent", "_events_due",
+        "_next_clock_check", "_next_heartbeat_ms", "_pending", "_rpdos", "_sync_count",
+        "_tpdos", "_transmit", "bus_off", "heartbeat_lost", "heartbeat_muted", "name",
+        "network", "node", "on_config_change", "serial", "spec", "t",
+    )
+    # fmt: on
+
     #: Objects whose writes the device reacts to (``on_object_written``): an RPDO writes them
     #: through canopen's ``LocalNode.set_data`` and its callbacks; any other mapped object is
     #: stored directly, which at 1 kHz per drive costs a fifth as much.

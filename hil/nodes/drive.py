@@ -65,6 +65,15 @@ class CablePort(Protocol):
 
 
 class DriveEmulator(EmulatedNode):
+    # fmt: off
+    __slots__ = (
+        "_controlword", "_last_t", "_max_velocity", "_mode", "_near_target_since",
+        "_near_zero_since", "_ramps", "_stored_max_permille", "_stored_rated_ma",
+        "_velocity_bits", "_windows", "current_a", "current_limit_a", "port", "scaling",
+        "state", "velocity_demand",
+    )
+    # fmt: on
+
     # controlword, modes of operation, max current, motor rated current, velocity window and
     # threshold with their times, the profile's ramps
     WATCHED_OBJECTS = frozenset(

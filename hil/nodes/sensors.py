@@ -45,6 +45,8 @@ class ImuNode(EmulatedNode):
     the IMU's own clock, drift, latency, jitter and dropped samples, as it would on a real bus.
     """
 
+    __slots__ = ("_drops", "drop_share", "frozen", "port", "samples", "side")
+
     def __init__(self, spec: plan.Node, od: str | Path, port: ImuPort, serial: int = 1) -> None:
         super().__init__(spec, od, serial)
         assert spec.side is not None
@@ -79,6 +81,8 @@ AI_OFFSET = 0x6124  # CiA 404 analog input offset, per channel, in the PDO's for
 class LoadCellNode(EmulatedNode):
     """Both heel load cells, sampled on every SYNC (1 kHz), CiA 404 analog inputs 0x7130:
     channel 1 the left leg's, channel 2 the right's (``ports``, in that order)."""
+
+    __slots__ = ("_offsets_n", "channels", "saturated", "stuck_n")
 
     WATCHED_OBJECTS = frozenset({AI_OFFSET})
 
