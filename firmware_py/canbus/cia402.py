@@ -23,6 +23,19 @@ class State(enum.Enum):
     FAULT = "Fault"
 
 
+# The states as module constants too, read on every SYNC: on CPython 3.11 a member read from
+# its class (``State.FAULT``) goes through the hook of ``EnumType.__getattr__``, 65 ns where a
+# module constant takes 2 (see ``firmware_py.core.supervisor``)
+NOT_READY_TO_SWITCH_ON = State.NOT_READY_TO_SWITCH_ON
+SWITCH_ON_DISABLED = State.SWITCH_ON_DISABLED
+READY_TO_SWITCH_ON = State.READY_TO_SWITCH_ON
+SWITCHED_ON = State.SWITCHED_ON
+OPERATION_ENABLED = State.OPERATION_ENABLED
+QUICK_STOP_ACTIVE = State.QUICK_STOP_ACTIVE
+FAULT_REACTION_ACTIVE = State.FAULT_REACTION_ACTIVE
+FAULT = State.FAULT
+
+
 # Statusword bits 0-3, 5, 6 for each state: (mask, value). CiA 402-2 table "statusword".
 _STATUS_PATTERNS = (
     (0x4F, 0x00, State.NOT_READY_TO_SWITCH_ON),

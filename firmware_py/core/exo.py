@@ -11,7 +11,7 @@ from __future__ import annotations
 from firmware_py.core.angles import LegKinematics
 from firmware_py.core.gait_events import GaitEvent
 from firmware_py.core.leg import DriveFeedback, LegCommand, LegController
-from firmware_py.core.supervisor import Fault, Mode
+from firmware_py.core.supervisor import DONE, FAULT, Fault
 from firmware_py.params import ControllerParams
 
 SIDES = ("left", "right")
@@ -34,7 +34,7 @@ class ExoController:
         if left.fault is None and right.fault is None:
             return commands
         fault = self.fault
-        if fault is not None and any(leg.mode is not Mode.FAULT for leg in self.legs.values()):
+        if fault is not None and any(leg.mode is not FAULT for leg in self.legs.values()):
             self.trip(f"{fault.source}: {fault.reason}", t, source="exoskeleton")
             commands = {side: leg.step(t, feedback[side]) for side, leg in self.legs.items()}
         return commands
@@ -57,5 +57,5 @@ class ExoController:
 
     @property
     def done(self) -> bool:
-        ended = (Mode.DONE, Mode.FAULT)
+        ended = (DONE, FAULT)
         return self.legs["left"].mode in ended and self.legs["right"].mode in ended

@@ -42,6 +42,14 @@ class EventKind(enum.Enum):
     FOOT_OFF = "foot_off"
 
 
+# as module constants too, read on every sample (see ``supervisor.ASSIST``: a member read
+# from its class costs 30 times as much on CPython 3.11)
+STANCE = GaitPhase.STANCE
+SWING = GaitPhase.SWING
+FOOT_CONTACT = EventKind.FOOT_CONTACT
+FOOT_OFF = EventKind.FOOT_OFF
+
+
 @dataclass(frozen=True, slots=True)
 class GaitEvent:
     kind: EventKind
@@ -78,7 +86,7 @@ class GaitEventDetector:
         self.params = params or GaitEventParams()
         # Start as if in swing: the first foot-contact maximum after a real foot-off roll (or
         # after the foot was lifted from standing) opens the first stance.
-        self.phase = GaitPhase.SWING
+        self.phase = SWING
         self._last_event_t = -1e9
         self._swing_min_pitch = float("inf")
         self._contact_shank = float("-inf")  # shank angle at the last FootContact
@@ -95,7 +103,7 @@ class GaitEventDetector:
         if prev is None:
             return None
         self._dt = kin.t - prev.t
-        if self.phase is GaitPhase.SWING:
+        if self.phase is SWING:
             return self._seek_foot_contact(prev, kin)
         return self._seek_foot_off(prev, kin)
 
@@ -113,7 +121,7 @@ class GaitEventDetector:
         if not passes:
             self._candidate = None
             return None
-        return self._confirm(EventKind.FOOT_CONTACT, cand, kin, GaitPhase.STANCE)
+        return self._confirm(FOOT_CONTACT, cand, kin, STANCE)
 
     # -- FootOff: minimum of the foot pitch rate ------------------------------------------------
     def _seek_foot_off(self, prev: LegKinematics, kin: LegKinematics) -> GaitEvent | None:
@@ -130,7 +138,7 @@ class GaitEventDetector:
         if not passes:
             self._candidate = None
             return None
-        return self._confirm(EventKind.FOOT_OFF, cand, kin, GaitPhase.SWING)
+        return self._confirm(FOOT_OFF, cand, kin, SWING)
 
     # -- shared ---------------------------------------------------------------------------------
     def _track(
@@ -157,7 +165,7 @@ class GaitEventDetector:
         self.phase = next_phase
         self._candidate = None
         self._last_event_t = t
-        if next_phase is GaitPhase.SWING:
+        if next_phase is SWING:
             self._swing_min_pitch = float("inf")
         else:
             self._contact_shank = shank

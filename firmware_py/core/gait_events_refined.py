@@ -45,7 +45,8 @@ from collections import deque
 
 from firmware_py.core.angles import LegKinematics
 from firmware_py.core.gait_events import (
-    EventKind,
+    FOOT_CONTACT,
+    FOOT_OFF,
     GaitEvent,
     GaitEventDetector,
 )
@@ -84,12 +85,12 @@ class RefinedEventDetector(GaitEventDetector):
         pending = self._contact_from
         if pending is not None and (
             kin.t - pending >= self.refined.fc_refine_window_s
-            or (event is not None and event.kind is EventKind.FOOT_OFF)
+            or (event is not None and event.kind is FOOT_OFF)
         ):
             self._find_impact(pending)
         if event is None:
             return None
-        if event.kind is EventKind.FOOT_CONTACT:
+        if event.kind is FOOT_CONTACT:
             self._contact_from, self.refined_contact = event.t, None
             return event
         return self._refined_foot_off(event)
@@ -133,7 +134,7 @@ class RefinedEventDetector(GaitEventDetector):
                 u = (level - a.foot_rate) / (b.foot_rate - a.foot_rate)
                 t = a.t + u * (b.t - a.t)
                 shank = a.shank_angle + u * (b.shank_angle - a.shank_angle)
-                return GaitEvent(EventKind.FOOT_OFF, t, event.t_detected, shank)
+                return GaitEvent(FOOT_OFF, t, event.t_detected, shank)
         return event
 
 

@@ -20,7 +20,13 @@ from firmware_py.core.estimator import (
     initial_profile,
     update_profile,
 )
-from firmware_py.core.gait_events import EventKind, GaitEvent, GaitEventDetector, GaitPhase
+from firmware_py.core.gait_events import (
+    FOOT_CONTACT,
+    STANCE,
+    GaitEvent,
+    GaitEventDetector,
+    GaitPhase,
+)
 from firmware_py.core.gait_events_refined import RefinedEventDetector
 from firmware_py.core.profile import (
     FallInTime,
@@ -83,7 +89,7 @@ class GaitTracker:
 
     @property
     def in_stance(self) -> bool:
-        return self.detector.phase is GaitPhase.STANCE
+        return self.detector.phase is STANCE
 
     def step(self, kin: LegKinematics) -> GaitEvent | None:
         """Feed one IMU sample; returns the gait event it confirmed, if any."""
@@ -97,7 +103,7 @@ class GaitTracker:
         event = self.detector.step(kin)
         if event is None:
             return None
-        if event.kind is EventKind.FOOT_CONTACT:
+        if event.kind is FOOT_CONTACT:
             self._on_foot_contact(event)
         else:
             self._on_foot_off(event)
@@ -130,7 +136,7 @@ class GaitTracker:
         refined = getattr(self.detector, "refined_contact", None)
         if contact is not None and refined is not None:
             # the refined estimator: the stance as the ground had it, from the impact's onset
-            contact = GaitEvent(EventKind.FOOT_CONTACT, refined[0], contact.t_detected, refined[1])
+            contact = GaitEvent(FOOT_CONTACT, refined[0], contact.t_detected, refined[1])
         if self._t_peak is not None and event.t > self._t_peak:
             self._last_fall_s = event.t - self._t_peak
         self._t_peak = self._fall = None

@@ -17,13 +17,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from firmware_py.core.angles import LegKinematics
-from firmware_py.core.gait_events import EventKind, GaitEvent
+from firmware_py.core.gait_events import FOOT_CONTACT, GaitEvent
 from firmware_py.core.gait_tracker import GaitTracker
 from firmware_py.core.prediction import AnglePredictor
 from firmware_py.core.stance import StanceForceController
 from firmware_py.core.supervisor import (
+    ASSIST,
+    DONE,
     ENABLED_MODES,
+    FAULT,
+    PRETENSION,
+    RELEASE,
     RELEASE_MARGIN_MM,
+    SHUTDOWN,
+    SILENT,
     Fault,
     Mode,
     check_limits,
@@ -77,7 +84,7 @@ class LegCommand:
 
 #: What a shell commands before the controller runs (the standing calibration): the drive
 #: enabled at zero speed, holding the cable where it is.
-HOLD_BEFORE_CALIBRATION = LegCommand(0.0, True, Mode.PRETENSION, False)
+HOLD_BEFORE_CALIBRATION = LegCommand(0.0, True, PRETENSION, False)
 
 
 class LegController:
@@ -110,7 +117,7 @@ class LegController:
         lead, gain = params.imu_latency_s, params.imu_angle_correction
         self.shank_predictor = AnglePredictor(imu_period, lead, gain)
         self.df_predictor = AnglePredictor(imu_period, lead, gain)
-        self.mode = Mode.PRETENSION
+        self.mode = PRETENSION
         self.fault: Fault | None = None
         self.home_mm: float | None = None  # retraction at power-up: the initial position
         self.release_mm = 0.0
@@ -145,7 +152,7 @@ class LegController:
         self._check_phases(kin)
         self.max_dorsiflexion = max(self.max_dorsiflexion, kin.dorsiflexion)
         if event is not None:
-            if event.kind is EventKind.FOOT_CONTACT:
+            if event.kind is FOOT_CONTACT:
                 self._contact_shank = kin.shank_angle
             self._on_event(event)
         return event
@@ -207,12 +214,12 @@ class LegController:
         )
 
     def _on_event(self, event: GaitEvent) -> None:
-        if event.kind is EventKind.FOOT_CONTACT:
+        if event.kind is FOOT_CONTACT:
             self.phases_inverted = self._flat_in_swing  # the swing that ended decides
             self._walking = True
-            if self.mode is Mode.SILENT:
+            if self.mode is SILENT:
                 self.silent_contacts += 1
-            elif self.mode is Mode.ASSIST:
+            elif self.mode is ASSIST:
                 self.assisted_contacts += 1
                 self._await_contact = False
                 self.stance.reset()
@@ -221,16 +228,16 @@ class LegController:
                 self._migration_samples.clear()
         else:
             self._flat_in_swing = False
-            if self.mode is Mode.SILENT and self.silent_contacts >= self._sup.silent_strides:
+            if self.mode is SILENT and self.silent_contacts >= self._sup.silent_strides:
                 self._enter_assist()
-            if self.mode is Mode.ASSIST:
+            if self.mode is ASSIST:
                 self.swing.begin_swing()
 
     def _enter_assist(self) -> None:
         """Five silent strides done: start from a tendon just taut with the swing's target
         force (Eq. 6), and let Eq. 8 refine that stride by stride."""
         self.swing.set_point_mm = self.params.swing.target_max_force / self.tendon.k_all
-        self._set_mode(Mode.ASSIST, self._last_t or 0.0)
+        self._set_mode(ASSIST, self._last_t or 0.0)
 
     # -- control rate --------------------------------------------------------------------------
     def step(self, t: float, fb: DriveFeedback) -> LegCommand:
@@ -243,9 +250,9 @@ class LegController:
             self._pretension_start = t
             self._mode_since = t
         self._last_fb = fb
-        if self.mode is Mode.FAULT:
+        if self.mode is FAULT:
             return self._fault_step(t, fb)
-        if self.mode is Mode.DONE:
+        if self.mode is DONE:
             return LegCommand(0.0, False, self.mode, self.tracker.in_stance)
         problem = check_limits(self._sup, self.home_mm, fb.retraction_mm, fb.force_n)
         problem = problem or self._imu_problem(t)
@@ -253,12 +260,12 @@ class LegController:
             self.trip(problem, t)
             return self._fault_step(t, fb)
         if self._shutdown_requested_at is not None and self._may_shut_down(t, theta):
-            self._set_mode(Mode.SHUTDOWN, t)
+            self._set_mode(SHUTDOWN, t)
             self._shutdown_requested_at = None
         cmd = self._mode_step(t, dt, fb, theta)
         self._last_f_des = cmd.f_des
         velocity = cmd.velocity_mm_s
-        if self.mode is Mode.ASSIST:
+        if self.mode is ASSIST:
             shank_still = abs(self.shank_predictor.gyro_rate) < self._sup.stalled_shank_rate_dps
             if cmd.in_stance and shank_still:
                 velocity = min(velocity, 0.0)  # the phase stands still: no more force
@@ -293,13 +300,13 @@ class LegController:
         the largest plausible force puts in it (``supervisor.fault_release_target``), for
         ``fault_release_max_s`` at most, and is disabled there. A disabled gearmotor would only
         yield to the cable: 65-146 ms from 100 N to 5 N on the rig, against ~25 ms paid out."""
-        if self.mode is Mode.FAULT:
+        if self.mode is FAULT:
             if not release:
                 self._release_to = None  # a later fault that forbids motion ends the release
             return
         enabled = self.mode in ENABLED_MODES
         self.fault = Fault(source or f"{self.name} leg", reason, t)
-        self._set_mode(Mode.FAULT, t)
+        self._set_mode(FAULT, t)
         fb = self._last_fb
         if not (release and enabled and fb is not None):
             return
@@ -323,7 +330,7 @@ class LegController:
     def request_shutdown(self) -> None:
         """End the run: at the next control period, or, in an assisted stance, once its
         assistance is over (``_may_shut_down``)."""
-        if self.mode in (Mode.FAULT, Mode.DONE, Mode.SHUTDOWN):
+        if self.mode in (FAULT, DONE, SHUTDOWN):
             return
         if self._shutdown_requested_at is None:
             self._shutdown_requested_at = self._last_t or 0.0
@@ -334,7 +341,7 @@ class LegController:
         measured when the shutdown did not wait). A stance ends within a second, and the
         wait never lasts longer."""
         assisting = (
-            self.mode is Mode.ASSIST
+            self.mode is ASSIST
             and self.tracker.in_stance
             and not self._await_contact
             and not self.foot_static
@@ -345,7 +352,7 @@ class LegController:
         return not assisting or t - requested >= self._sup.shutdown_wait_max_s
 
     def _imu_problem(self, t: float) -> str | None:
-        if self.mode not in (Mode.SILENT, Mode.ASSIST):
+        if self.mode not in (SILENT, ASSIST):
             return None
         latest = self.tracker.latest
         age = t - latest.t if latest is not None else t - self._mode_since
@@ -361,27 +368,27 @@ class LegController:
         sup = self._sup
         x = fb.retraction_mm
         stance = self.tracker.in_stance
-        if self.mode is Mode.PRETENSION:
+        if self.mode is PRETENSION:
             return self._pretension(t, fb)
-        if self.mode is Mode.RELEASE:
+        if self.mode is RELEASE:
             if abs(x - self.release_mm) <= sup.position_tolerance_mm:
-                self._set_mode(Mode.SILENT, t)
+                self._set_mode(SILENT, t)
             elif t - self._mode_since > sup.move_timeout_s:
                 self.trip("release did not reach the slack position in time", t)
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
-        if self.mode is Mode.SHUTDOWN:
+        if self.mode is SHUTDOWN:
             target = self.shutdown_position_mm
             # there, or slacker: where the ankle has taken the taut point past it, the move
             # keeps the margin (slack_move) and the drive may be disabled there
             if x - target <= sup.position_tolerance_mm:
-                self._set_mode(Mode.DONE, t)
+                self._set_mode(DONE, t)
                 return LegCommand(0.0, False, self.mode, stance)
             if t - self._mode_since > sup.move_timeout_s:
                 self.trip("shutdown did not reach the slack position in time", t)
             return LegCommand(self._slack_move(target, fb), True, self.mode, stance)
-        if self.mode is Mode.SILENT or self.foot_static:
+        if self.mode is SILENT or self.foot_static:
             # Fully slack while silent or while the foot is static; resume at the next contact.
-            self._await_contact = self.mode is Mode.ASSIST
+            self._await_contact = self.mode is ASSIST
             return LegCommand(self._slack_move(self.release_mm, fb), True, self.mode, stance)
         if stance and (self._shank_reversed(theta) or self.shank_stalled):
             self._await_contact = True  # this stride's phase ran backward or stopped: slack
@@ -441,7 +448,7 @@ class LegController:
             self.tendon = TendonModel(self.tendon.k_all, self.tendon.lever_arm_mm, x0, 0.0)
             self.release_mm = x0 - sup.release_slack_mm
             self.pretensioned = True
-            self._set_mode(Mode.RELEASE, t)
+            self._set_mode(RELEASE, t)
             return LegCommand(0.0, True, self.mode, self.tracker.in_stance)
         assert self.home_mm is not None
         latest = self.tracker.latest

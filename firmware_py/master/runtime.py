@@ -27,13 +27,20 @@ import can
 from canopen.emcy import EmcyError
 
 from firmware_py.canbus import cia402, plan
-from firmware_py.canbus.cia402 import Command, State
+from firmware_py.canbus.cia402 import (
+    FAULT,
+    OPERATION_ENABLED,
+    READY_TO_SWITCH_ON,
+    SWITCH_ON_DISABLED,
+    SWITCHED_ON,
+    Command,
+)
 from firmware_py.canbus.codec import CODECS
 from firmware_py.canbus.frame import DataFrame
 from firmware_py.canbus.memory_bus import MemoryBus
 from firmware_py.core.angles import ImuReading
 from firmware_py.core.exo import SIDES, ExoController
-from firmware_py.core.gait_events import EventKind
+from firmware_py.core.gait_events import FOOT_CONTACT
 from firmware_py.core.leg import HOLD_BEFORE_CALIBRATION, DriveFeedback, LegCommand
 from firmware_py.core.stall import StallMonitor
 from firmware_py.core.supervisor import Mode
@@ -72,7 +79,11 @@ FROZEN_IMU_REPEATS = 2
 # are a one-in-10^11 event); it is caught within 20 ms
 FROZEN_FORCE_REPEATS = 19
 SLACK_FORCE_N = 5.0
-UNPOWERED = (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.FAULT)
+UNPOWERED = (SWITCH_ON_DISABLED, READY_TO_SWITCH_ON, SWITCHED_ON, FAULT)
+# the cycle's two controlwords, as ints: an IntEnum member read from its class costs 65 ns on
+# CPython 3.11 (``firmware_py.core.supervisor`` says why), ``int()`` of one a call more
+ENABLE_WORD = int(Command.ENABLE_OPERATION)
+DISABLE_WORD = int(Command.DISABLE_VOLTAGE)
 
 
 class ControllerMaster:
@@ -138,7 +149,7 @@ class ControllerMaster:
             n.node_id: plan.heartbeat_consumer_ms(n) * plan.CONTROL_RATE_HZ // 1000
             for n in plan.SLAVES
         }
-        self._controlword = {s: int(Command.ENABLE_OPERATION) for s in SIDES}
+        self._controlword = {s: ENABLE_WORD for s in SIDES}
         # each drive's last position (mm), the SYNC it answered, and the speed derived from it
         self._position: dict[str, tuple[float, int] | None] = {s: None for s in SIDES}
         self._speed = {s: 0.0 for s in SIDES}
@@ -268,7 +279,7 @@ class ControllerMaster:
         kin = cal.kinematics(self.t, ImuReading(shank, shank_rate), ImuReading(foot, foot_rate))
         event = self.exo.on_imu(side, kin)
         if event is not None:
-            foot_contact = event.kind is EventKind.FOOT_CONTACT
+            foot_contact = event.kind is FOOT_CONTACT
             bit = plan.STATE_FOOT_CONTACT if foot_contact else plan.STATE_FOOT_OFF
             self._pending_events[side] |= bit
 
@@ -484,10 +495,7 @@ class ControllerMaster:
                 continue
             status = self._fb_unpack[cob](raw)[1]
             state = cia402.decode_statusword(status)
-            if (
-                state is not State.OPERATION_ENABLED
-                and self._controlword[side] == Command.ENABLE_OPERATION
-            ):
+            if state is not OPERATION_ENABLED and self._controlword[side] == ENABLE_WORD:
                 drive = plan.drive(side)
                 reason = f"{drive.name}: drive in {state.value} (statusword 0x{status:04X})"
                 self.trip(reason, (drive.node_id,))
@@ -585,9 +593,7 @@ class ControllerMaster:
             ),
         )
         for side in SIDES:
-            word = int(
-                Command.ENABLE_OPERATION if commands[side].enable else Command.DISABLE_VOLTAGE
-            )
+            word = ENABLE_WORD if commands[side].enable else DISABLE_WORD
             if word != self._controlword[side]:
                 self._controlword[side] = word
                 name = f"DRIVE_CTRL_{side.upper()}"
@@ -635,10 +641,8 @@ class ControllerMaster:
         self._send(self._cmd_cob, CODECS["DRIVE_CMD"].pack_raw(0, 0))
         for side in SIDES:
             name = f"DRIVE_CTRL_{side.upper()}"
-            self._send(
-                plan.PDO_BY_NAME[name].cob_id, CODECS[name].pack_raw(int(Command.DISABLE_VOLTAGE))
-            )
-            self._controlword[side] = int(Command.DISABLE_VOLTAGE)
+            self._send(plan.PDO_BY_NAME[name].cob_id, CODECS[name].pack_raw(DISABLE_WORD))
+            self._controlword[side] = DISABLE_WORD
         self.bus.send(self._sync_msg)
 
     def request_stop(self, reason: str) -> None:

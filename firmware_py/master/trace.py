@@ -9,7 +9,7 @@ import numpy as np
 
 from firmware_py.core.exo import SIDES, ExoController
 from firmware_py.core.leg import DriveFeedback, LegCommand
-from firmware_py.core.supervisor import Mode
+from firmware_py.core.supervisor import ASSIST, FAULT
 
 SIGNALS = (
     "f_des",
@@ -51,12 +51,12 @@ class CycleTrace:
                 fb.force_n,
                 leg.shank_predictor.angle if leg.tracker.latest else 0.0,
                 c.in_stance,
-                c.mode is Mode.ASSIST,
+                c.mode is ASSIST,
                 c.v_fb,
                 c.v_ff,
                 c.velocity_mm_s,
                 fb.retraction_mm,
-                c.mode is Mode.FAULT,
+                c.mode is FAULT,
             )
         self.rows.append(tuple(row))
 

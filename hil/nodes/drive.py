@@ -29,7 +29,15 @@ from typing import Protocol
 from canopen.sdo.exceptions import SdoAbortedError
 
 from firmware_py.canbus import cia402
-from firmware_py.canbus.cia402 import State
+from firmware_py.canbus.cia402 import (
+    FAULT,
+    FAULT_REACTION_ACTIVE,
+    NOT_READY_TO_SWITCH_ON,
+    OPERATION_ENABLED,
+    QUICK_STOP_ACTIVE,
+    SWITCH_ON_DISABLED,
+    State,
+)
 from firmware_py.canbus.plan import DriveScaling, Node
 from hil.nodes.base import ERROR_REGISTER_GENERIC, EmulatedNode
 from hil.nodes.download_check import VALUE_RANGE
@@ -38,7 +46,7 @@ I32 = struct.Struct("<i")
 U32 = struct.Struct("<I")
 # tuples, not sets: ``in`` tests identity first, a set would hash the Enum in Python
 POWERED = tuple(s for s in State if cia402.drive_is_powered(s))
-STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+STOPPING = (QUICK_STOP_ACTIVE, FAULT_REACTION_ACTIVE)
 EMCY_OVERCURRENT = 0x2310
 EMCY_HEARTBEAT_FAULT = 0x8130
 EMCY_BUS_OFF = 0x8140  # CiA 301: (recovered from) bus off
@@ -101,7 +109,7 @@ class DriveEmulator(EmulatedNode):
         super().__init__(spec, od, serial)
         self.port = port
         self.scaling = scaling or DriveScaling()
-        self.state = State.NOT_READY_TO_SWITCH_ON
+        self.state = NOT_READY_TO_SWITCH_ON
         self.velocity_demand = 0.0  # counts/s after the profile ramp
         self.current_a = 0.0
         # the drive's stored motor settings (its flash): 0x6075 in mA, 0x6073 per mille of it
@@ -125,7 +133,7 @@ class DriveEmulator(EmulatedNode):
     # -- dictionary -----------------------------------------------------------------------------
     def device_reset(self, application: bool) -> None:
         if application:
-            self.state = State.NOT_READY_TO_SWITCH_ON
+            self.state = NOT_READY_TO_SWITCH_ON
             self._velocity_bits = (False, False)
             self._near_target_since = self._near_zero_since = None
             self._controlword = 0
@@ -140,7 +148,7 @@ class DriveEmulator(EmulatedNode):
             self._load_velocity_windows()
             self._load_max_velocity()
             self._load_ramps()
-            self._set_state(State.SWITCH_ON_DISABLED)  # transition 1, automatic
+            self._set_state(SWITCH_ON_DISABLED)  # transition 1, automatic
         self._publish(*self._measure(0.0, powered=False))
 
     def check_device_value(self, index: int, subindex: int, data: bytes) -> None:
@@ -156,9 +164,9 @@ class DriveEmulator(EmulatedNode):
         if index == 0x6040:
             word = int.from_bytes(data, "little")
             new = cia402.next_state(self.state, word, self._controlword, self._quick_stop_option)
-            if new is State.QUICK_STOP_ACTIVE and self.state is not new:
+            if new is QUICK_STOP_ACTIVE and self.state is not new:
                 new = self._quick_stop_state()
-            if self.state is State.FAULT and new is not State.FAULT:
+            if self.state is FAULT and new is not FAULT:
                 self.clear_errors()
                 self._store(0x603F, 0, b"\0\0")
                 self.clear_heartbeat_loss()
@@ -192,8 +200,8 @@ class DriveEmulator(EmulatedNode):
         function is disabled, the motor free without a ramp; otherwise Quick stop active."""
         if self._quick_stop_option == QUICK_STOP_DISABLE_DRIVE:
             self.velocity_demand = 0.0
-            return State.SWITCH_ON_DISABLED
-        return State.QUICK_STOP_ACTIVE
+            return SWITCH_ON_DISABLED
+        return QUICK_STOP_ACTIVE
 
     def _update_current_limit(self) -> None:
         """CiA 402: 0x6073 is the largest current, per mille of the rated current 0x6075."""
@@ -225,12 +233,12 @@ class DriveEmulator(EmulatedNode):
         """Transition 13, then CiA 402 0x605E, the fault reaction option code: 0 disables the
         drive at once (the motor free: transition 14 straight away), 1 and 2 first stop the
         motor on the slow-down or the quick-stop ramp (here both on 0x6085)."""
-        if self.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+        if self.state in (FAULT, FAULT_REACTION_ACTIVE):
             return
-        self._set_state(State.FAULT_REACTION_ACTIVE)
+        self._set_state(FAULT_REACTION_ACTIVE)
         if self._has(0x605E, 0) and struct.unpack("<h", self.raw(0x605E, 0))[0] == 0:
             self.velocity_demand = 0.0
-            self._set_state(State.FAULT)
+            self._set_state(FAULT)
 
     def on_heartbeat_lost(self, node_id: int) -> None:
         # the EMCY (0x8130) is already sent by the base class; the reaction is 0x6007's
@@ -249,8 +257,8 @@ class DriveEmulator(EmulatedNode):
             self._store(0x603F, 0, struct.pack("<H", code))
             self._fault_reaction()
         elif option == ABORT_DISABLE_VOLTAGE and self.state in POWERED:
-            self._set_state(State.SWITCH_ON_DISABLED)
-        elif option == ABORT_QUICK_STOP and self.state is State.OPERATION_ENABLED:
+            self._set_state(SWITCH_ON_DISABLED)
+        elif option == ABORT_QUICK_STOP and self.state is OPERATION_ENABLED:
             self._set_state(self._quick_stop_state())
 
     # -- motion ---------------------------------------------------------------------------------
@@ -261,10 +269,10 @@ class DriveEmulator(EmulatedNode):
         self.velocity_demand = self._ramp(self.velocity_demand, target, dt)
         powered = self.state in POWERED
         if self.state in STOPPING and self.velocity_demand == 0.0:
-            if self.state is State.FAULT_REACTION_ACTIVE:
-                self._set_state(State.FAULT)  # transition 14
+            if self.state is FAULT_REACTION_ACTIVE:
+                self._set_state(FAULT)  # transition 14
             elif self._quick_stop_option in (0, 1, 2, 3):
-                self._set_state(State.SWITCH_ON_DISABLED)  # transition 12
+                self._set_state(SWITCH_ON_DISABLED)  # transition 12
             powered = self.state in POWERED
         if not powered:
             self.velocity_demand = 0.0
@@ -276,7 +284,7 @@ class DriveEmulator(EmulatedNode):
         """CiA 402 profile velocity mode, statusword bit 10 (target reached: the actual
         velocity within 0x606D of the target for 0x606E ms) and bit 12 (speed: within 0x606F
         of zero for 0x6070 ms). Outside Operation enabled in this mode both read 0."""
-        if self.state is State.OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
+        if self.state is OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
             window, window_ms, threshold, threshold_ms = self._windows
             self._near_target_since, target_reached = _held_since(
                 self._near_target_since, t, abs(actual - target) <= window, window_ms
@@ -293,7 +301,7 @@ class DriveEmulator(EmulatedNode):
             self._store_statusword()
 
     def _target_velocity(self) -> float:
-        if self.state is State.OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
+        if self.state is OPERATION_ENABLED and self._mode == cia402.PROFILE_VELOCITY_MODE:
             target = float(I32.unpack(self.raw(0x60FF, 0))[0])
             limit = self._max_velocity
             return target if -limit <= target <= limit else (limit if target > 0 else -limit)
