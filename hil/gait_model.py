@@ -111,7 +111,9 @@ class GaitTable:
     def evaluate(self, phase: float) -> tuple[float, float, float, float, float]:
         """(shank, d shank/d phase, foot, d foot/d phase, moment) at ``phase`` in [0, 1)."""
         x = phase * self.nodes
-        i = min(int(x), self.nodes - 1)
+        i = int(x)
+        if i >= self.nodes:  # a phase just below 1 can round to x == nodes: the last node
+            i = self.nodes - 1
         u = x - i
         u2 = u * u
         u3 = u2 * u

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from firmware_py.core.bounds import clamp
 from firmware_py.core.exo import ExoController
 from firmware_py.core.leg import DriveFeedback, LegController
 from firmware_py.core.stance import admittance_for_phase_margin
@@ -370,3 +371,16 @@ def test_a_fault_releases_the_cable_before_the_drive_is_disabled(level_walk):
     t = np.asarray(log.t)
     enabled = np.array([c.enable for c in log.commands["left"]])
     assert not enabled[t >= t_trip].any()
+
+
+def test_clamp_gives_what_min_and_max_give_for_every_input_nan_and_infinities_included():
+    """The supervisor's saturations use ``clamp`` for speed; a NaN command must saturate to the
+    bound as ``max(low, min(high, nan))`` does, never pass through as NaN."""
+    specials = [math.nan, math.inf, -math.inf, 0.0, -0.0]
+    values = [-500.0, -60.0, -59.999, 0.0, 59.999, 60.0, 500.0, *specials]
+    bounds = [(-60.0, 60.0), (0.0, 0.0), (-math.inf, math.inf), (5.0, 10.0)]
+    for value, (low, high) in itertools.product(values, bounds):
+        expected = max(low, min(high, value))
+        got = clamp(value, low, high)
+        assert got == expected or (math.isnan(got) and math.isnan(expected)), (value, low, high)
+    assert clamp(math.nan, -60.0, 60.0) == 60.0

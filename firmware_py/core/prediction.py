@@ -75,9 +75,10 @@ class AnglePredictor:
         self._t = t
         if 0.0 < dt <= self._two_periods:
             # _predict's rate at min(t, the sample's time + lead + two periods), inlined: this
-            # runs four times a millisecond
+            # runs four times a millisecond (and ``min`` costs 70 ns a call on CPython 3.11)
             t_s, _, rate, accel = self._sample
-            h = min(t, t_s + self.lead_s + self._two_periods) - t_s
+            horizon = t_s + self.lead_s + self._two_periods
+            h = (horizon if horizon < t else t) - t_s
             self.gyro_rate = rate + accel * h
             self.rate = self.gyro_rate + self._correction
             self.angle += self.rate * dt

@@ -12,6 +12,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from firmware_py.core.bounds import clamp
 from firmware_py.params import SupervisorParams
 
 
@@ -132,7 +133,7 @@ def check_limits(
 def limit_speed(params: SupervisorParams, home: float, retraction: float, speed: float) -> float:
     """Saturate a speed command and cut it so it cannot cross a position limit within the
     look-ahead horizon ("aren't or will be not beyond safe limits")."""
-    speed = max(-params.max_speed_mm_s, min(params.max_speed_mm_s, speed))
+    speed = clamp(speed, -params.max_speed_mm_s, params.max_speed_mm_s)
     h = params.limit_horizon_s
     hi = home + params.max_position_mm
     lo = home + params.min_position_mm
@@ -147,4 +148,4 @@ def position_move(params: SupervisorParams, target: float, retraction: float) ->
     """Speed command of a bounded proportional move to ``target`` (release, hold, shutdown)."""
     speed = params.position_gain * (target - retraction)
     v_max = params.position_speed_mm_s
-    return max(-v_max, min(v_max, speed))
+    return clamp(speed, -v_max, v_max)

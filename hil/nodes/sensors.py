@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Protocol
 
 from firmware_py.canbus import plan
+from firmware_py.core.bounds import clamp
 from hil.nodes.base import EmulatedNode
 from hil.plant.sensors import ImuSample
 
@@ -34,7 +35,7 @@ class ForcePort(Protocol):
 
 
 def _i16(value: float, scale: float) -> bytes:
-    return struct.pack("<h", max(-32768, min(32767, round(value / scale))))
+    return struct.pack("<h", clamp(round(value / scale), -32768, 32767))
 
 
 class ImuNode(EmulatedNode):

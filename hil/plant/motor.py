@@ -154,7 +154,12 @@ def step_motor(
 ) -> MotorState:
     """Advance the powered motor by ``dt`` towards the loop's reference speed."""
     limit = p.max_cable_speed_mm_s(motor_tension_n, reference_mm_s >= 0.0)
-    reference = -limit if reference_mm_s < -limit else min(limit, reference_mm_s)
+    # saturated by comparisons, as firmware_py.core.bounds.clamp does (min and max parse
+    # their arguments as keywords on CPython 3.11, 70 ns a call)
+    if reference_mm_s < -limit:
+        reference = -limit
+    else:
+        reference = reference_mm_s if reference_mm_s < limit else limit
     v, a = s.speed_mm_s, s.acceleration_mm_s2
     v_new = loop.f_vv * v + loop.f_va * a + loop.g_v * reference
     a_new = loop.f_av * v + loop.f_aa * a + loop.g_a * reference
