@@ -277,8 +277,7 @@ class DriveEmulator(EmulatedNode):
         if not powered:
             self.velocity_demand = 0.0
         x, v, current = self._measure(dt, powered)
-        self._publish(x, v, current)
-        self._update_velocity_bits(t, self.scaling.counts(v), target)
+        self._update_velocity_bits(t, self._publish(x, v, current), target)
 
     def _update_velocity_bits(self, t: float, actual: int, target: float) -> None:
         """CiA 402 profile velocity mode, statusword bit 10 (target reached: the actual
@@ -324,11 +323,14 @@ class DriveEmulator(EmulatedNode):
         speed_mm_s = self.scaling.mm(self.velocity_demand)
         return self.port.drive_step(self.t, dt, speed_mm_s, powered, self.current_limit_a)
 
-    def _publish(self, x_mm: float, v_mm_s: float, current_a: float) -> None:
+    def _publish(self, x_mm: float, v_mm_s: float, current_a: float) -> int:
+        """The measured motion into 0x6064 and 0x606C; returns the velocity in counts."""
         s = self.scaling
         self.current_a = current_a
+        velocity = s.counts(v_mm_s)
         self._store(0x6064, 0, I32.pack(s.counts(x_mm)))
-        self._store(0x606C, 0, I32.pack(s.counts(v_mm_s)))
+        self._store(0x606C, 0, I32.pack(velocity))
+        return velocity
 
     def _set_state(self, state: State) -> None:
         self.state = state

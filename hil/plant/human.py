@@ -145,18 +145,24 @@ class Person:
         self.walking_speed = params.speed
         self.belt_speed = params.speed
         self._shapes: dict[int, GaitShape] = {}
+        self._shape_speed = math.nan  # the walking speed ``_shape`` is for (none yet)
+        self._shape: GaitShape | None = None
         self.k_ankle = params.k_ankle_nm_per_deg_kg * params.mass_kg  # N m/deg
         self._yield_state = {side: (0.0, 0.0, 0.0) for side in self.legs}  # t, deg, deg/s
         self.yield_time_constant_s = YIELD_TIME_CONSTANT_S
         self.stop_s = math.inf  # stand_still: when the person began to stop
 
     def shape(self) -> GaitShape:
-        key = round(self.walking_speed / SPEED_QUANTUM)
-        shape = self._shapes.get(key)
-        if shape is None:
-            shape = gait_shape(self.params.activity, key * SPEED_QUANTUM, self.params.slope_deg)
-            self._shapes[key] = shape
-        return shape
+        """The gait at the walking speed now, one per ``SPEED_QUANTUM`` of speed (each built
+        once); asked for three times a millisecond, looked up only when the speed moved."""
+        if self.walking_speed != self._shape_speed:
+            key = round(self.walking_speed / SPEED_QUANTUM)
+            shape = self._shapes.get(key)
+            if shape is None:
+                shape = gait_shape(self.params.activity, key * SPEED_QUANTUM, self.params.slope_deg)
+                self._shapes[key] = shape
+            self._shape, self._shape_speed = shape, self.walking_speed
+        return self._shape
 
     def walking(self, t: float) -> bool:
         return t >= self.start_s
