@@ -42,8 +42,8 @@ class EventKind(enum.Enum):
     FOOT_OFF = "foot_off"
 
 
-# as module constants too, read on every sample (see ``supervisor.ASSIST``: a member read
-# from its class costs 30 times as much on CPython 3.11)
+# as module constants too, read on every sample: on CPython 3.11 a member read from its
+# class costs 30 times as much (``firmware_py.core.supervisor`` says why)
 STANCE = GaitPhase.STANCE
 SWING = GaitPhase.SWING
 FOOT_CONTACT = EventKind.FOOT_CONTACT
