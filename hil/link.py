@@ -86,7 +86,7 @@ class Link:
 
     # What else canopen's ``Network`` asks of its bus, delegated by name. Not by a
     # ``__getattr__``: a class with one loses CPython 3.11's specialised attribute loads on
-    # every access of its own fields (``healthy``, ``bus``: twice a frame here), ~2 % of a
+    # every access of its own fields (``healthy``, ``bus``: twice a frame here), 1.5 % of a
     # lock-step cycle, counted.
     @property
     def channel_info(self) -> str:

@@ -29,7 +29,7 @@ class Mode(enum.Enum):
 # The modes as module constants too, for the 1 kHz path. On CPython 3.11 a member read from
 # its class (``Mode.ASSIST``) goes through the hook of ``EnumType.__getattr__``: 65 ns, where
 # a module constant takes 2 (3.12 dropped the hook). The control loop and the emulators read
-# some 40 members a millisecond: 5 % of a lock-step cycle (counted), so they use these.
+# some 40 members a millisecond: 6 % of a lock-step cycle (counted), so they use these.
 PRETENSION = Mode.PRETENSION
 RELEASE = Mode.RELEASE
 SILENT = Mode.SILENT

@@ -189,7 +189,7 @@ class DriveEmulator(EmulatedNode):
         self._windows = tuple(self._u16(index, 0) for index in VELOCITY_WINDOW_OBJECTS)
 
     def _load_ramps(self) -> None:
-        self._ramps = tuple(U32.unpack(self.raw(index, 0))[0] for index in PROFILE_RAMPS)
+        self._ramps = tuple(self._u32(index, 0) for index in PROFILE_RAMPS)
 
     def _load_max_velocity(self) -> None:
         if self._has(MAX_PROFILE_VELOCITY, 0):
