@@ -82,7 +82,8 @@ class CommandDelay:
         self.fraction = delay_ms - self.whole
         self._past: deque[float] = deque([0.0] * (self.whole + 2), maxlen=self.whole + 2)
 
-    def __call__(self, target: float) -> float:
+    def step(self, target: float) -> float:
+        """This step's target in; the reference the velocity loop sees now out."""
         past = self._past
         past.append(target)
         newer, older = past[-1 - self.whole], past[-2 - self.whole]
@@ -139,7 +140,7 @@ class LegWorld:
         """Motor and cable over ``dt``; returns (retraction mm, speed mm/s, current A)."""
         self.powered = powered
         if dt > 0.0:
-            reference = self.delay(speed_mm_s if powered else 0.0)
+            reference = self.delay.step(speed_mm_s if powered else 0.0)
             if self.jammed:  # held where it is; powered, the velocity loop saturates
                 current = math.copysign(current_limit_a, reference) if powered else 0.0
                 m = MotorState(0.0, self.motor.retraction_mm, current, 0.0)

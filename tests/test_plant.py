@@ -84,7 +84,7 @@ def test_noise_drawn_in_blocks_is_the_sequence_of_single_draws():
 
     stream = NormalStream(np.random.default_rng(5))
     single = np.random.default_rng(5)
-    drawn = [stream() for _ in range(3 * NOISE_BLOCK + 7)]  # across block boundaries
+    drawn = [stream.draw() for _ in range(3 * NOISE_BLOCK + 7)]  # across block boundaries
     assert drawn == [float(single.standard_normal()) for _ in range(len(drawn))]
 
 

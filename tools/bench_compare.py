@@ -88,8 +88,12 @@ def instructions(tree: Path, gait_cycles: int) -> tuple[int, int]:
     """(instructions, SYNCs) of one lock-step run of ``gait_cycles`` from ``tree``."""
     command = ["valgrind", "--tool=cachegrind", "--cache-sim=no"]
     command += ["--cachegrind-out-file=/dev/null", sys.executable, "-c", RUN, str(gait_cycles)]
-    # one hash seed: with a random one, set and dict layouts move the count by about 1 %
+    # one hash seed: with a random one, set and dict layouts move the count by about 1 %.
+    # One BLAS thread: numpy's OpenBLAS workers spin a while after each call (the gait
+    # model's tables are matrix products), valgrind counts their spinning as the run's, and
+    # it moved the count by about 1 % from run to run (18,000 instructions a SYNC in one)
     env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONHASHSEED": "0"}
+    env["OPENBLAS_NUM_THREADS"] = "1"
     try:
         done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
     except FileNotFoundError:

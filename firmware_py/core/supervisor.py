@@ -85,10 +85,12 @@ def slack_move(
     unload 19 N. A slack cable far from taut is left to the proportional move (no drift)."""
     # the taut point where the ankle will have taken it within the look-ahead: in running
     # it moves 5 mm in 7 ms, faster than the motor reverses
-    limit = taut_mm + min(0.0, taut_rate) * SLACK_LOOKAHEAD_S - RELEASE_MARGIN_MM
-    move = position_move(params, min(target, limit), retraction)
+    # (comparisons, not min(): see core.bounds; the same results, NaN included)
+    receding = taut_rate if taut_rate < 0.0 else 0.0  # min(0.0, taut_rate)
+    limit = taut_mm + receding * SLACK_LOOKAHEAD_S - RELEASE_MARGIN_MM
+    move = position_move(params, limit if limit < target else target, retraction)
     if retraction > limit or force > RELEASED_FORCE_N:
-        move += min(0.0, taut_rate)
+        move += receding
     if force > RELEASED_FORCE_N:
         move -= unload_gain * (force - RELEASED_FORCE_N)
     return move

@@ -25,12 +25,9 @@ class StandingZeroing:
         self.calibrations: dict[str, LegImuCalibration] = {}
         self.tare: dict[str, float] = {side: 0.0 for side in signs}
         self.tared = False  # the tare is taken (at the first reading after the calibration)
+        self.calibrated = False  # every leg's IMUs are calibrated (read twice a millisecond)
         self._pitches: dict[str, list[tuple[float, float]]] = {side: [] for side in signs}
         self._forces: dict[str, list[float]] = {side: [] for side in signs}
-
-    @property
-    def calibrated(self) -> bool:
-        return len(self.calibrations) == len(self.signs)
 
     def imu(self, side: str, shank_pitch: float, foot_pitch: float) -> LegImuCalibration | None:
         """One raw IMU sample of a leg not yet calibrated; its calibration once complete."""
@@ -42,6 +39,7 @@ class StandingZeroing:
         shank = calibrate_standing([s for s, _ in pitches], sign)
         foot = calibrate_standing([f for _, f in pitches], sign)
         self.calibrations[side] = LegImuCalibration(shank, foot)
+        self.calibrated = len(self.calibrations) == len(self.signs)
         return self.calibrations[side]
 
     def forces(self, raw: dict[str, float]) -> dict[str, float]:

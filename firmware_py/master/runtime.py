@@ -94,14 +94,15 @@ class ControllerMaster:
     # LegController's slots 2 % of a lock-step cycle, counted). A misspelt one is an error.
     # fmt: off
     __slots__ = (
-        "_cmd_cob", "_controlword", "_fb_cob", "_fb_unpack", "_feedback_raw", "_force_last",
-        "_force_repeats", "_gc", "_heartbeat_seen", "_heartbeat_sent_at", "_heartbeat_timeout",
-        "_imu_cob", "_imu_last", "_imu_repeats", "_in_memory", "_last_feedback",
-        "_last_profile_t", "_last_seen", "_last_sync_stamp", "_length", "_next_heartbeat_check",
-        "_pending_events", "_position", "_profiles_sent", "_required", "_required_set",
-        "_speed", "_stall", "_stop_request", "_sync_msg", "_sync_seen_at", "_sync_task",
-        "_syncs_pending", "bus", "dt", "exo", "fault_reason", "kernel_sync", "log",
-        "loop_wall_s", "realtime", "scaling", "sync_count", "t", "timing", "trace", "zeroing",
+        "_cmd_cob", "_controlword", "_fb_cob", "_feedback_fields", "_force_last",
+        "_force_repeats", "_force_scales", "_gc", "_heartbeat_seen", "_heartbeat_sent_at",
+        "_heartbeat_timeout", "_imu_cob", "_imu_last", "_imu_repeats", "_in_memory",
+        "_last_feedback", "_last_profile_t", "_last_seen", "_last_sync_stamp", "_length",
+        "_next_heartbeat_check", "_pending_events", "_position", "_profiles_sent", "_required",
+        "_required_unpack", "_speed", "_stall", "_stop_request", "_sync_msg",
+        "_sync_seen_at", "_sync_task", "_syncs_pending", "bus", "dt", "exo", "fault_reason",
+        "kernel_sync", "log", "loop_wall_s", "realtime", "scaling", "sync_count", "t", "timing",
+        "trace", "zeroing",
     )
     # fmt: on
 
@@ -140,7 +141,9 @@ class ControllerMaster:
         self.loop_wall_s = 0.0
         self.fault_reason: str | None = None
         self.zeroing = StandingZeroing(dict(plan.IMU_MOUNTING_SIGN))
-        self._feedback_raw: dict[int, bytes] = {}
+        #: this SYNC's required TPDOs (both drives', the load cells'), each as its raw integers:
+        #: decoded once, as it arrives (the supervision and the feedback both read them)
+        self._feedback_fields: dict[int, tuple[int, ...]] = {}
         self._last_seen: dict[int, int] = {}
         self._heartbeat_seen: dict[int, int] = {}  # node id -> the SYNC count it was seen at
         # each node's heartbeat consumer time, in SYNCs (integers: float seconds drift by a
@@ -164,19 +167,19 @@ class ControllerMaster:
             plan.PDO_BY_NAME["DRIVE_FB_RIGHT"].cob_id,
             plan.PDO_BY_NAME["LOADCELL"].cob_id,
         )
-        self._required_set = frozenset(self._required)
         self._imu_cob = {plan.PDO_BY_NAME[f"IMU_{s.upper()}"].cob_id: s for s in SIDES}
         self._fb_cob = {plan.PDO_BY_NAME[f"DRIVE_FB_{s.upper()}"].cob_id: s for s in SIDES}
-        self._fb_unpack = {
-            cob: CODECS[plan.PDO_BY_COB[cob].name].unpack_raw for cob in self._fb_cob
+        self._required_unpack = {
+            cob: CODECS[plan.PDO_BY_COB[cob].name].unpack_raw for cob in self._required
         }
+        self._force_scales = CODECS["LOADCELL"].scales
         self._cmd_cob = plan.PDO_BY_NAME["DRIVE_CMD"].cob_id
         self._next_heartbeat_check = 0  # no heartbeat can be overdue before this SYNC
         self._last_feedback: dict[str, DriveFeedback] | None = None
         self._stop_request: str | None = None  # a signal's: a trip at the next cycle
         self._imu_last: dict[str, bytes] = {}
         self._imu_repeats = {side: 0 for side in SIDES}
-        self._force_last: bytes = b""
+        self._force_last: tuple[int, ...] = ()  # the load cells' last raw readings
         self._force_repeats = [0, 0]  # per load-cell channel
         #: each PDO's length in the plan: a frame of another length is not decoded (CiA 301)
         self._length = {p.cob_id: p.length for p in plan.PDOS}
@@ -198,8 +201,9 @@ class ControllerMaster:
             self._wrong_length(cob, len(data))
             return
         self._last_seen[cob] = self.sync_count
-        if cob in self._required_set:
-            self._feedback_raw[cob] = data
+        unpack = self._required_unpack.get(cob)  # a drive's or the load cells' TPDO
+        if unpack is not None:
+            self._feedback_fields[cob] = unpack(data)
         elif cob in self._imu_cob:
             self._on_imu(self._imu_cob[cob], data)
         elif 0x701 <= cob <= 0x77F:
@@ -227,14 +231,12 @@ class ControllerMaster:
             reason = f"{p.producer}: {p.name} of {length} bytes, {p.length} mapped (corrupt PDO)"
             self.trip(reason, (plan.NODE_BY_NAME[p.producer].node_id,))
 
-    def _check_load_cell(self, raw: bytes) -> None:
+    def _check_load_cell(self, readings: tuple[int, ...]) -> None:
         """Each channel's raw reading against the last: a channel stuck at one value trips."""
-        last, self._force_last = self._force_last, bytes(raw)
-        if len(last) != len(raw):
-            return
-        for channel in (0, 1):
-            lo = 2 * channel
-            same = raw[lo : lo + 2] == last[lo : lo + 2]
+        last, self._force_last = self._force_last, readings
+        # no reading before the first: nothing to compare (zip stops at the shorter)
+        for channel, (reading, before) in enumerate(zip(readings, last, strict=False)):
+            same = reading == before
             self._force_repeats[channel] = self._force_repeats[channel] + 1 if same else 0
             if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and not self.tripped:
                 n = self._force_repeats[channel] + 1
@@ -405,7 +407,7 @@ class ControllerMaster:
         if self.realtime:
             self._collect_realtime()
             return
-        raw = self._feedback_raw  # holds the required TPDOs only
+        raw = self._feedback_fields  # holds the required TPDOs only
         raw.clear()
         recv, receive, required = self.bus.recv, self._receive, len(self._required)
         if self.fault_reason is not None:
@@ -435,7 +437,7 @@ class ControllerMaster:
 
     def _feedback_missing(self, waited: str) -> None:
         """This SYNC's TPDOs did not all come: the controller goes safe, naming them."""
-        raw = self._feedback_raw
+        raw = self._feedback_fields
         missing = [c for c in self._required if c not in raw]
         names = ", ".join(
             f"{plan.PDO_BY_COB[c].name} from {plan.PDO_BY_COB[c].producer}" for c in missing
@@ -466,10 +468,10 @@ class ControllerMaster:
         if feedback is None or any(f.force_n >= SLACK_FORCE_N for f in feedback.values()):
             return False
         for cob in self._fb_cob:
-            raw = self._feedback_raw.get(cob)
-            if raw is None or self._last_seen.get(cob) != self.sync_count:
+            fields = self._feedback_fields.get(cob)
+            if fields is None or self._last_seen.get(cob) != self.sync_count:
                 return False
-            if cia402.decode_statusword(self._fb_unpack[cob](raw)[1]) not in UNPOWERED:
+            if cia402.decode_statusword(fields[1]) not in UNPOWERED:
                 return False
         return True
 
@@ -490,10 +492,10 @@ class ControllerMaster:
                     self.trip(f"{p.producer}: {p.name} missing for {age} SYNC periods", (producer,))
                     return
         for cob, side in self._fb_cob.items():
-            raw = self._feedback_raw.get(cob)
-            if raw is None:
+            fields = self._feedback_fields.get(cob)
+            if fields is None:
                 continue
-            status = self._fb_unpack[cob](raw)[1]
+            status = fields[1]
             state = cia402.decode_statusword(status)
             if state is not OPERATION_ENABLED and self._controlword[side] == ENABLE_WORD:
                 drive = plan.drive(side)
@@ -517,10 +519,12 @@ class ControllerMaster:
         return False
 
     def _feedback(self) -> dict[str, DriveFeedback]:
-        raw_force = self._feedback_raw.get(self._required[2], b"\0" * 4)
-        if self._last_seen.get(self._required[2]) == self.sync_count:
+        load_cells = self._required[2]
+        raw_force = self._feedback_fields.get(load_cells, (0, 0))
+        if self._last_seen.get(load_cells) == self.sync_count:
             self._check_load_cell(raw_force)
-        force_l, force_r = CODECS["LOADCELL"].unpack(raw_force)
+        scale_l, scale_r = self._force_scales
+        force_l, force_r = raw_force[0] * scale_l, raw_force[1] * scale_r
         tared = self.zeroing.tared
         forces = self.zeroing.forces({"left": force_l, "right": force_r})
         if self.zeroing.tared and not tared:
@@ -529,12 +533,12 @@ class ControllerMaster:
         out = {}
         mm = self.scaling.mm
         for cob, side in self._fb_cob.items():
-            raw = self._feedback_raw.get(cob)
+            fields = self._feedback_fields.get(cob)
             last = self._position[side]
-            if raw is None:
+            if fields is None:
                 x = last[0] if last is not None else 0.0
             else:
-                x = mm(self._fb_unpack[cob](raw)[0])
+                x = mm(fields[0])
                 seen = self._last_seen.get(cob, self.sync_count)
                 if last is not None and seen > last[1]:
                     # the speed over the SYNCs between two samples: a stale cycle in real

@@ -95,13 +95,19 @@ class _PdoConfig:
     synchronous: bool = field(init=False)
     #: a cyclic synchronous TPDO (types 1-240) goes out every n-th SYNC; 0: not cyclic
     every_n_sync: int = field(init=False)
-    #: TPDO: each mapped object's key in the node's value cache, and its size
-    sampled: tuple[tuple[tuple[int, int], int], ...] = field(init=False)
+    #: TPDO: each mapped object's key in the node's value cache (``cache_key``), its size
+    sampled: tuple[tuple[int, int], ...] = field(init=False)
 
     def __post_init__(self) -> None:
         self.synchronous = self.transmission_type <= 240
         self.every_n_sync = self.transmission_type if self.synchronous else 0
-        self.sampled = tuple(((index, subindex), size) for index, subindex, size in self.entries)
+        self.sampled = tuple((cache_key(i, s), size) for i, s, size in self.entries)
+
+
+def cache_key(index: int, subindex: int) -> int:
+    """An object's key in a node's value cache: one int, where an ``(index, subindex)`` tuple
+    would be built and hashed on every store and read (a dozen a SYNC per node)."""
+    return index << 8 | subindex
 
 
 _FRAME_DATA = bytearray()  # bytearray.join builds a bytearray: no copy when it becomes a frame
@@ -164,9 +170,9 @@ class EmulatedNode:
         self.heartbeat_lost: set[int] = set()
         self.heartbeat_muted = False  # an injected fault: the heartbeat producer stopped
         self.bus_off = False  # an injected fault: the CAN controller sends and takes nothing
-        # Raw values by (index, subindex): LocalNode.get_data walks the dictionary and every
-        # read callback, too slow for several reads per node per millisecond.
-        self._cache: dict[tuple[int, int], bytes] = {}
+        # Raw values by ``cache_key(index, subindex)``: LocalNode.get_data walks the dictionary
+        # and every read callback, too slow for several reads per node per millisecond.
+        self._cache: dict[int, bytes] = {}
 
     def _identity(self, index: int, subindex: int, od) -> int | None:
         """0x1018 from the plan's node (vendor, product, revision) and this unit's serial."""
@@ -240,7 +246,7 @@ class EmulatedNode:
             if cfg.synchronous:
                 self._pending[cob_id] = bytes(data)
             else:
-                self._apply_rpdo(cfg, data)
+                self._apply_rpdo(cfg, bytes(data))
         elif 0x701 <= cob_id <= 0x77F:
             self._heartbeat_seen(cob_id - 0x700)
 
@@ -371,7 +377,7 @@ class EmulatedNode:
     # -- PDO engine -----------------------------------------------------------------------------
     def _on_od_write(self, index: int, subindex: int, od, data: bytes) -> None:
         """Every write through canopen (SDO, watched RPDO objects): cache, configuration."""
-        self._cache[(index, subindex)] = bytes(data)
+        self._cache[index << 8 | subindex] = bytes(data)  # cache_key
         if 0x1400 <= index <= 0x1BFF:
             self._invalidate_config()  # re-read at the next use
         elif index == 0x1016:
@@ -488,7 +494,7 @@ class EmulatedNode:
             self.emcy(EMCY_PDO_LENGTH, ERROR_REGISTER_COMMUNICATION)
             return
         for index, subindex, offset, size, plain in cfg.writes:
-            value = bytes(data[offset : offset + size])
+            value = data[offset : offset + size]  # bytes: the dictionary keeps it
             if plain:
                 self._store(index, subindex, value)
             else:
@@ -501,13 +507,13 @@ class EmulatedNode:
         for key, size in cfg.sampled:
             value = cache.get(key)
             if value is None:
-                value = self.raw(*key)
+                value = self.raw(key >> 8, key & 0xFF)
             parts.append(value[:size])
         return _FRAME_DATA.join(parts)
 
     def raw(self, index: int, subindex: int) -> bytes:
         """The object's current value as bytes (cached; kept current by every write)."""
-        key = (index, subindex)
+        key = index << 8 | subindex  # cache_key
         value = self._cache.get(key)
         if value is None:
             value = self._cache[key] = self.node.get_data(index, subindex)
@@ -519,8 +525,9 @@ class EmulatedNode:
         takes a lock and checks a notifier thread for errors on every frame; a node set is
         driven by one thread and has no notifier, so both are left out (its SDO, NMT and EMCY
         frames still go through canopen)."""
-        if self._transmit is not None and not self.bus_off:
-            self._transmit(DataFrame(cob_id, data))
+        transmit = self._transmit
+        if transmit is not None and not self.bus_off:
+            transmit(DataFrame(cob_id, data))
 
     def _store(self, index: int, subindex: int, data: bytes) -> None:
         """Write the device's own value (no access check, no callbacks)."""
@@ -529,7 +536,7 @@ class EmulatedNode:
             store[index][subindex] = data
         else:
             store[index] = {subindex: data}
-        self._cache[(index, subindex)] = data
+        self._cache[index << 8 | subindex] = data  # cache_key
 
     def _u8(self, index: int, subindex: int) -> int:
         return self.raw(index, subindex)[0]

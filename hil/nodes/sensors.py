@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import random
 import struct
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -21,7 +22,7 @@ from hil.plant.sensors import ImuSample
 class ImuPort(Protocol):
     """A leg's IMUs in the rig (``hil.plant.sensors.LegImu``)."""
 
-    def arrivals(self, t: float) -> list[ImuSample]:
+    def arrivals(self, t: float) -> Sequence[ImuSample]:
         """The leg's IMU samples that have reached the bus by ``t`` (sensor frame), in order."""
         ...
 

@@ -100,11 +100,11 @@ class LegProgression:
         stance = frac < shape.foot_off_phase
         if self._catch_for is not None and frac >= 0.5 * (1.0 + shape.foot_off_phase):
             self.held_until, self._catch_for = t + self._catch_for, None
-        if self.held(t):
+        if t < self.held_until:  # held (a stumble); inline, twice a millisecond
             return
         rate = 1.0 / (shape.stride_time * self._factor)
         if stance:
-            rate *= max(0.0, belt_ratio)
+            rate *= belt_ratio if belt_ratio > 0.0 else 0.0  # max(0.0, ...), without its call
         self.phase += self.direction * rate * dt
         stride = math.floor(self.phase)
         now_frac = self.phase - stride
@@ -222,14 +222,17 @@ class Person:
         stance = fraction < shape.foot_off_phase
         if stance:
             rate *= self.belt_speed / self.walking_speed if self.walking_speed > 0 else 1.0
-        if leg.held(self.t):
+        if self.t < leg.held_until:  # leg.held, inline (twice a millisecond)
             rate = 0.0
         shank_rate, foot_rate = shank_slope * rate, foot_slope * rate
         # Gait initiation: from standing into the gait over INITIATION_S (a smoothstep blend);
         # stopping (stand_still) is the same blend played backward.
-        u = min((self.t - self.start_s) / INITIATION_S, 1.0 - (self.t - self.stop_s) / INITIATION_S)
+        # (comparisons, not min and max: each call costs ~70 ns on 3.11, twice a millisecond)
+        starting = (self.t - self.start_s) / INITIATION_S
+        stopping = 1.0 - (self.t - self.stop_s) / INITIATION_S
+        u = stopping if stopping < starting else starting
         if u < 1.0:
-            u = max(u, 0.0)
+            u = u if u > 0.0 else 0.0
             w = u * u * (3.0 - 2.0 * u)
             dw = 6.0 * u * (1.0 - u) / INITIATION_S
             if self.t > self.stop_s:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +39,9 @@ class NormalStream:
     def _fill(self) -> list[float]:
         return self.rng.standard_normal(NOISE_BLOCK).tolist()
 
-    def __call__(self) -> float:
+    def draw(self) -> float:
+        """The next draw (a method, not ``__call__``: CPython 3.11 specialises a method's
+        call, not an instance's)."""
         i = self._next
         if i == len(self._block):
             self._block = self._fill()
@@ -92,6 +95,9 @@ class ImuSample:
     foot_rate: float
 
 
+NOTHING_ARRIVED: tuple[ImuSample, ...] = ()  # what most SYNCs bring: no new list each time
+
+
 class SegmentSensor:
     """One IMU's errors on one segment: mounting, noise, the wandering gyro bias."""
 
@@ -105,9 +111,9 @@ class SegmentSensor:
 
     def measure(self, angle: float, rate: float) -> tuple[float, float]:
         p = self.params
-        self.bias += self._walk * self.noise()
-        pitch = self.sign * angle + self.offset + p.angle_noise_deg * self.noise()
-        return pitch, self.sign * rate + self.bias + p.rate_noise_dps * self.noise()
+        self.bias += self._walk * self.noise.draw()
+        pitch = self.sign * angle + self.offset + p.angle_noise_deg * self.noise.draw()
+        return pitch, self.sign * rate + self.bias + p.rate_noise_dps * self.noise.draw()
 
 
 class SoftTissue:
@@ -178,10 +184,10 @@ class LegImu:
 
     def _sample(self, tick: float) -> None:
         p = self.params
-        if self._uniform() < p.drop_fraction:  # a lost radio packet
+        if self._uniform.draw() < p.drop_fraction:  # a lost radio packet
             self.dropped += 1
             return
-        jitter = p.jitter_s * (2.0 * self._uniform() - 1.0)
+        jitter = p.jitter_s * (2.0 * self._uniform.draw() - 1.0)
         _, shank, shank_rate, foot, foot_rate = self._motion_at(tick)
         wobble, wobble_rate = self.tissue.at(tick)
         if self._drift is not None and tick > self._drift[0]:
@@ -201,10 +207,12 @@ class LegImu:
                 return entry
         return history[0]
 
-    def arrivals(self, t: float) -> list[ImuSample]:
+    def arrivals(self, t: float) -> Sequence[ImuSample]:
         """The samples on the bus by ``t``, oldest first."""
-        out = []
         flight = self._in_flight
+        if not flight or flight[0].arrival_s > t:
+            return NOTHING_ARRIVED  # nine SYNCs in ten
+        out = []
         while flight and flight[0].arrival_s <= t:
             out.append(flight.popleft())
         return out
@@ -224,4 +232,4 @@ class LoadCell:
         """One 1 kHz sample of the amplifier's output, N."""
         self.filtered += self.alpha * (self.gain * force_n - self.filtered)
         self.zero += self.drift_per_step
-        return self.filtered + self.zero + self.params.noise_n * self.noise()
+        return self.filtered + self.zero + self.params.noise_n * self.noise.draw()
