@@ -13,7 +13,6 @@ progression on the belt with the ankle's compliance (``plant.human``), the tread
 
 from __future__ import annotations
 
-import functools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -175,6 +174,11 @@ class LegWorld:
 class Rig:
     """The person, the treadmill and both legs' hardware."""
 
+    # Slotted (its end worked out once in ``_end_s``, not by a cached_property): once an
+    # instance's __dict__ is written to directly, as cached_property does, CPython 3.11
+    # specialises none of its attribute loads, read every SYNC
+    __slots__ = ("_end_s", "config", "legs", "person", "t", "treadmill")
+
     def __init__(self, config: RigConfig) -> None:
         self.config = config
         self.person = Person(config.person_params(), seed=config.seed, start_s=config.stand_s)
@@ -182,13 +186,16 @@ class Rig:
         rng = np.random.default_rng(config.seed + 1)
         self.legs = {side: LegWorld(side, self.person, config, rng) for side in SIDES}
         self.t = 0.0
+        self._end_s: float | None = None
 
-    @functools.cached_property
+    @property
     def end_s(self) -> float:
         """When the run ends: the left leg's gait cycles done (``_planned_end``), worked out
         when first asked for. The HIL's process never asks (the controller ends the run),
         and it starts 0.2-0.4 s sooner for it."""
-        return self._planned_end()
+        if self._end_s is None:
+            self._end_s = self._planned_end()
+        return self._end_s
 
     @property
     def description(self) -> str:

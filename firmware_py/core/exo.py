@@ -29,8 +29,13 @@ class ExoController:
 
     def step(self, t: float, feedback: dict[str, DriveFeedback]) -> dict[str, LegCommand]:
         """One control period for both legs; a fault on one stops the other in the same period."""
-        commands = {side: leg.step(t, feedback[side]) for side, leg in self.legs.items()}
+        # both legs by name, not a comprehension: on CPython 3.11 one is a function call of its
+        # own, with its frame, every millisecond
         left, right = self.legs["left"], self.legs["right"]
+        commands = {
+            "left": left.step(t, feedback["left"]),
+            "right": right.step(t, feedback["right"]),
+        }
         if left.fault is None and right.fault is None:
             return commands
         fault = self.fault

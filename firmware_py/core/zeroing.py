@@ -53,4 +53,8 @@ class StandingZeroing:
                 self.tare[side] = sum(values) / len(values) if values else 0.0
                 values.clear()
             self.tared = True
-        return {side: value - self.tare[side] for side, value in raw.items()}
+        tare = self.tare
+        zeroed = {}  # a loop, not a comprehension: on CPython 3.11 that is a call of its own
+        for side, value in raw.items():
+            zeroed[side] = value - tare[side]
+        return zeroed

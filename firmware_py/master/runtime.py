@@ -168,7 +168,8 @@ class ControllerMaster:
             plan.PDO_BY_NAME["LOADCELL"].cob_id,
         )
         self._imu_cob = {plan.PDO_BY_NAME[f"IMU_{s.upper()}"].cob_id: s for s in SIDES}
-        self._fb_cob = {plan.PDO_BY_NAME[f"DRIVE_FB_{s.upper()}"].cob_id: s for s in SIDES}
+        #: (COB-ID, side) of each drive's feedback TPDO: pairs, looped over three times a cycle
+        self._fb_cob = tuple((plan.PDO_BY_NAME[f"DRIVE_FB_{s.upper()}"].cob_id, s) for s in SIDES)
         self._required_unpack = {
             cob: CODECS[plan.PDO_BY_COB[cob].name].unpack_raw for cob in self._required
         }
@@ -183,9 +184,9 @@ class ControllerMaster:
         self._force_repeats = [0, 0]  # per load-cell channel
         #: each PDO's length in the plan: a frame of another length is not decoded (CiA 301)
         self._length = {p.cob_id: p.length for p in plan.PDOS}
-        self._sync_msg = can.Message(
-            arbitration_id=plan.SYNC_COB_ID, data=b"", is_extended_id=False
-        )
+        # a DataFrame as every other 1 kHz frame: the receivers' attribute loads, specialised
+        # for one class of message, then see one class only
+        self._sync_msg = DataFrame(plan.SYNC_COB_ID, b"")
 
     # -- frames ---------------------------------------------------------------------------------
     def _send(self, cob_id: int, data: bytes) -> None:
@@ -234,12 +235,13 @@ class ControllerMaster:
     def _check_load_cell(self, readings: tuple[int, ...]) -> None:
         """Each channel's raw reading against the last: a channel stuck at one value trips."""
         last, self._force_last = self._force_last, readings
-        # no reading before the first: nothing to compare (zip stops at the shorter)
-        for channel, (reading, before) in enumerate(zip(readings, last, strict=False)):
-            same = reading == before
-            self._force_repeats[channel] = self._force_repeats[channel] + 1 if same else 0
-            if self._force_repeats[channel] >= FROZEN_FORCE_REPEATS and not self.tripped:
-                n = self._force_repeats[channel] + 1
+        if not last:
+            return  # the first reading: nothing to compare with
+        repeats = self._force_repeats
+        for channel in (0, 1):
+            repeats[channel] = repeats[channel] + 1 if readings[channel] == last[channel] else 0
+            if repeats[channel] >= FROZEN_FORCE_REPEATS and not self.tripped:
+                n = repeats[channel] + 1
                 self.trip(f"loadcell: channel {channel + 1} read the same {n} times (open or dead)")
 
     def _on_heartbeat(self, node_id: int, data: bytes) -> None:
@@ -467,7 +469,7 @@ class ControllerMaster:
         feedback = self._last_feedback
         if feedback is None or any(f.force_n >= SLACK_FORCE_N for f in feedback.values()):
             return False
-        for cob in self._fb_cob:
+        for cob, _ in self._fb_cob:
             fields = self._feedback_fields.get(cob)
             if fields is None or self._last_seen.get(cob) != self.sync_count:
                 return False
@@ -491,7 +493,7 @@ class ControllerMaster:
                     producer = plan.NODE_BY_NAME[p.producer].node_id
                     self.trip(f"{p.producer}: {p.name} missing for {age} SYNC periods", (producer,))
                     return
-        for cob, side in self._fb_cob.items():
+        for cob, side in self._fb_cob:
             fields = self._feedback_fields.get(cob)
             if fields is None:
                 continue
@@ -532,7 +534,7 @@ class ControllerMaster:
             self.log(f"load cells zeroed: left {tare['left']:+.2f} N, right {tare['right']:+.2f} N")
         out = {}
         mm = self.scaling.mm
-        for cob, side in self._fb_cob.items():
+        for cob, side in self._fb_cob:
             fields = self._feedback_fields.get(cob)
             last = self._position[side]
             if fields is None:
@@ -568,7 +570,7 @@ class ControllerMaster:
     ) -> None:
         """Each drive's position against its command, on fresh feedback only (a stale cycle
         in real time repeats the last position: that is no jam)."""
-        for cob, side in self._fb_cob.items():
+        for cob, side in self._fb_cob:
             if self._last_seen.get(cob) != self.sync_count or self.fault_reason is not None:
                 continue
             c = commands[side]

@@ -24,6 +24,7 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FunctionType
 
 import can
 import canopen
@@ -110,6 +111,22 @@ def cache_key(index: int, subindex: int) -> int:
     return index << 8 | subindex
 
 
+def _own_copy(function: FunctionType) -> FunctionType:
+    """The same function over a copy of its code object (see ``EmulatedNode.__init_subclass__``)."""
+    copy = FunctionType(
+        function.__code__.replace(),
+        function.__globals__,
+        function.__name__,
+        function.__defaults__,
+        function.__closure__,
+    )
+    copy.__kwdefaults__ = function.__kwdefaults__
+    copy.__qualname__ = function.__qualname__
+    copy.__doc__ = function.__doc__
+    copy.__annotations__ = function.__annotations__
+    return copy
+
+
 _FRAME_DATA = bytearray()  # bytearray.join builds a bytearray: no copy when it becomes a frame
 
 
@@ -132,6 +149,20 @@ class EmulatedNode:
     #: through canopen's ``LocalNode.set_data`` and its callbacks; any other mapped object is
     #: stored directly, which at 1 kHz per drive costs a fifth as much.
     WATCHED_OBJECTS: frozenset[int] = frozenset()
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        """Each kind of node runs the methods it inherits from here as code of its own.
+
+        CPython 3.11 specialises each instruction of a function for the one type it last saw
+        (``self``'s attribute loads, its method calls), and a node set steps three kinds of
+        node in turn every SYNC: in one shared function every switch of kind misses its
+        caches. A copy of the function's code per class has caches of its own; the code, its
+        lines and its behaviour are the same. 2.1 % of a lock-step cycle's instructions,
+        counted (``tools/bench_compare.py --instructions``)."""
+        super().__init_subclass__(**kwargs)
+        for name, shared in vars(EmulatedNode).items():
+            if isinstance(shared, FunctionType) and getattr(cls, name) is shared:
+                setattr(cls, name, _own_copy(shared))
 
     def __init__(self, spec: plan.Node, od: str | Path | ObjectDictionary, serial: int = 1) -> None:
         self.spec = spec
