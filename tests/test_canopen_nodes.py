@@ -325,3 +325,27 @@ def test_target_velocity_is_held_to_the_max_profile_velocity(booted):
         sdo.download(0x60FF, 0, struct.pack("<i", asked))
         _sync(bus, 2, nodes)
         assert drive._target_velocity() == followed
+
+
+def test_each_kind_of_node_runs_the_inherited_methods_as_its_own_code_and_keeps_overrides():
+    """``EmulatedNode.__init_subclass__``: a kind of node gets its own copy of each method it
+    inherits from the base (the same bytecode, caches of its own), never one that replaces
+    a method its own class or a parent defines."""
+    from hil.nodes.base import EmulatedNode
+    from hil.nodes.sensors import ImuNode, LoadCellNode
+
+    kinds = (DriveEmulator, ImuNode, LoadCellNode)
+    shared = EmulatedNode.on_sync
+    # distinct code objects (equal ones compare equal: count them by identity)
+    assert len({id(kind.on_sync.__code__) for kind in kinds} | {id(shared.__code__)}) == 4
+    for kind in kinds:
+        assert kind.on_sync.__code__.co_code == shared.__code__.co_code
+        assert kind.on_sync.__qualname__ == shared.__qualname__  # tracebacks read the same
+
+    class Tuned(DriveEmulator):
+        def advance(self, t: float) -> None:
+            super().advance(t)
+
+    assert Tuned.device_step is DriveEmulator.device_step  # the parent's override, kept
+    assert Tuned.on_sync is DriveEmulator.on_sync  # the parent's copy: no copy of a copy
+    assert Tuned.advance is Tuned.__dict__["advance"]  # its own method, untouched
