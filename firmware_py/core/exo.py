@@ -29,20 +29,20 @@ class ExoController:
 
     def step(self, t: float, feedback: dict[str, DriveFeedback]) -> dict[str, LegCommand]:
         """One control period for both legs; a fault on one stops the other in the same period."""
-        # both legs by name, not a comprehension: on CPython 3.11 one is a function call of its
-        # own, with its frame, every millisecond
-        left, right = self.legs["left"], self.legs["right"]
-        commands = {
-            "left": left.step(t, feedback["left"]),
-            "right": right.step(t, feedback["right"]),
-        }
-        if left.fault is None and right.fault is None:
+        commands = self._step_legs(t, feedback)
+        if self.legs["left"].fault is None and self.legs["right"].fault is None:
             return commands
         fault = self.fault
         if fault is not None and any(leg.mode is not FAULT for leg in self.legs.values()):
             self.trip(f"{fault.source}: {fault.reason}", t, source="exoskeleton")
-            commands = {side: leg.step(t, feedback[side]) for side, leg in self.legs.items()}
+            commands = self._step_legs(t, feedback)
         return commands
+
+    def _step_legs(self, t: float, feedback: dict[str, DriveFeedback]) -> dict[str, LegCommand]:
+        # both legs by name, not a comprehension: on CPython 3.11 one is a function call of its
+        # own, with its frame, every millisecond
+        left, right = self.legs["left"], self.legs["right"]
+        return {"left": left.step(t, feedback["left"]), "right": right.step(t, feedback["right"])}
 
     @property
     def fault(self) -> Fault | None:

@@ -408,7 +408,7 @@ class EmulatedNode:
     # -- PDO engine -----------------------------------------------------------------------------
     def _on_od_write(self, index: int, subindex: int, od, data: bytes) -> None:
         """Every write through canopen (SDO, watched RPDO objects): cache, configuration."""
-        self._cache[index << 8 | subindex] = bytes(data)  # cache_key
+        self._cache[cache_key(index, subindex)] = bytes(data)
         if 0x1400 <= index <= 0x1BFF:
             self._invalidate_config()  # re-read at the next use
         elif index == 0x1016:
@@ -544,7 +544,7 @@ class EmulatedNode:
 
     def raw(self, index: int, subindex: int) -> bytes:
         """The object's current value as bytes (cached; kept current by every write)."""
-        key = index << 8 | subindex  # cache_key
+        key = index << 8 | subindex  # cache_key, inline: twice a SYNC per drive
         value = self._cache.get(key)
         if value is None:
             value = self._cache[key] = self.node.get_data(index, subindex)
@@ -567,7 +567,7 @@ class EmulatedNode:
             store[index][subindex] = data
         else:
             store[index] = {subindex: data}
-        self._cache[index << 8 | subindex] = data  # cache_key
+        self._cache[index << 8 | subindex] = data  # cache_key, inline: a dozen times a SYNC
 
     def _u8(self, index: int, subindex: int) -> int:
         return self.raw(index, subindex)[0]
